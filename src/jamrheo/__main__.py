@@ -1,0 +1,5 @@
+import sys
+
+from jamrheo.cli import main
+
+sys.exit(main())

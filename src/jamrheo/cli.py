@@ -1,0 +1,89 @@
+"""Command line: ``jamrheo run ...`` (also ``python -m jamrheo run ...``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from pydantic import ValidationError
+
+from jamrheo.config import RunConfig, format_validation_error
+from jamrheo.engine import SimulationError
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"jamrheo: error: {message}\n")
+
+
+# flag -> (RunConfig field, type, help)
+_RUN_OPTIONS: tuple[tuple[str, str, Any, str], ...] = (
+    ("--model", "model", str, "contact law: linear (alpha=1, k=100) or hertz (alpha=1.5, k=1e4)"),
+    ("--stiffness", "stiffness", float, "override k [force / d**alpha], > 0"),
+    ("--exponent", "exponent", float, "override alpha, >= 1"),
+    ("--damping", "damping", float, "zeta [M / time], >= 0 (default 1)"),
+    ("--phi", "phi", float, "volume fraction, 0 < phi < 0.74 (default 0.62)"),
+    ("--rate", "rate", float, "shear rate gamma [1/time], > 0 (default 1e-3)"),
+    ("--strain", "strain", float, "production strain averaged over, > 0 (default 2)"),
+    ("--transient", "transient", float, "strain discarded before averaging, >= 0 (default 1)"),
+    ("--n", "n", int, "number of particles, >= 2 (default 1000)"),
+    ("--seed", "seed", int, "seed of the initial placement, >= 0 (default 1)"),
+    ("--dt", "dt", float, "time step [time] (default: smallest binary contact time / 50)"),
+    ("--skin", "skin", float, "Verlet skin [d] (default 0.1)"),
+    ("--sample-every", "sample_every", int, "steps between samples (default: production steps / 20000)"),
+    ("--snapshots", "snapshots", int, "configurations written to trajectory.gsd (default 0)"),
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _OneLineParser(prog="jamrheo", description="Rheology of sheared frictionless granular matter.")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
+    run = commands.add_parser("run", help="simulate one state point (model, phi, rate)")
+    for flag, destination, kind, help_text in _RUN_OPTIONS:
+        run.add_argument(flag, dest=destination, type=kind, default=None, help=help_text)
+    run.add_argument("--out", type=Path, default=Path("jamrheo-run"), help="output directory (default ./jamrheo-run)")
+    run.add_argument("--overwrite", action="store_true", help="replace the results already in --out")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+def _run(arguments: argparse.Namespace) -> int:
+    from jamrheo.run import run_state_point
+
+    given = {field: getattr(arguments, field) for _, field, _, _ in _RUN_OPTIONS}
+    try:
+        config = RunConfig(**{key: value for key, value in given.items() if value is not None})
+    except ValidationError as error:
+        print(f"jamrheo: error: {format_validation_error(error)}", file=sys.stderr)
+        return 2
+    summary_path = arguments.out / "summary.json"
+    if summary_path.exists() and not arguments.overwrite:
+        print(f"jamrheo: error: --out: {summary_path} exists; pass --overwrite to replace it", file=sys.stderr)
+        return 2
+    try:
+        summary = run_state_point(config, arguments.out, progress=not arguments.quiet)
+    except (SimulationError, ValueError) as error:
+        print(f"jamrheo: error: {error}", file=sys.stderr)
+        return 1
+    print(
+        f"S = {summary['shear_stress']:.6g} ± {summary['shear_stress_err']:.2g}   "
+        f"P_zz = {summary['pressure_zz']:.6g} ± {summary['pressure_zz_err']:.2g}   "
+        f"T = {summary['temperature']:.4g} ± {summary['temperature_err']:.2g}   "
+        f"z = {summary['coordination']:.3f}   "
+        f"{summary['steps_per_second']:.0f} steps/s   -> {arguments.out}"
+    )
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    arguments = build_parser().parse_args(argv)
+    if arguments.command == "run":
+        return _run(arguments)
+    raise AssertionError(f"unhandled command {arguments.command}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

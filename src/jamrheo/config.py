@@ -1,0 +1,181 @@
+"""Validated run parameters: the one place where user input is checked.
+
+Units: lengths in large-particle diameters d, masses in large-particle masses M, and the damping
+coefficient zeta = 1, so time is in units of M / zeta (see docs/conventions.md).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+#: Contact-law presets of Hatano's paper: exponent alpha and stiffness k of F = k delta**alpha.
+MODEL_PRESETS: dict[str, dict[str, float]] = {
+    "linear": {"exponent": 1.0, "stiffness": 100.0},
+    "hertz": {"exponent": 1.5, "stiffness": 1.0e4},
+}
+
+#: Upper bound of the volume fraction for random initial placement followed by FIRE relaxation.
+PHI_MAX = 0.74
+
+#: Steps per smallest binary contact time in the default time step.
+STEPS_PER_CONTACT = 50
+
+#: Overlap (units of d) at which the stiffness of a nonlinear law is linearised for the default dt.
+REFERENCE_OVERLAP = 0.01
+
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+
+class ContactModel(BaseModel):
+    """Normal contact law F = [k delta**alpha - zeta (n . v_ij)] n.
+
+    Attributes:
+        name: preset name ("linear", "hertz") or "custom".
+        exponent: alpha >= 1 (dimensionless).
+        stiffness: k > 0, in units of force / d**alpha (M d**(1-alpha) / time**2).
+        damping: zeta >= 0, in units of M / time (zeta = 1 defines the time unit).
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    name: str = "linear"
+    exponent: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] = 1.0
+    stiffness: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] = 100.0
+    damping: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 1.0
+
+    @classmethod
+    def preset(cls, name: str, damping: float = 1.0) -> ContactModel:
+        """The paper's linear (alpha = 1, k = 100) or Hertz (alpha = 1.5, k = 1e4) law."""
+        if name not in MODEL_PRESETS:
+            raise ValueError(f"model: unknown model {name!r}; allowed: {', '.join(MODEL_PRESETS)}")
+        return cls(name=name, damping=damping, **MODEL_PRESETS[name])
+
+    @property
+    def exponent_code(self) -> int:
+        """0 for alpha = 1, 1 for alpha = 1.5 (fast paths in the kernel), 2 otherwise."""
+        if self.exponent == 1.0:
+            return 0
+        if self.exponent == 1.5:
+            return 1
+        return 2
+
+    def contact_time(self, reduced_mass: float, overlap: float = REFERENCE_OVERLAP) -> float:
+        """Undamped binary contact time pi * sqrt(m_eff / k_eff) (units of time).
+
+        k_eff = alpha k overlap**(alpha - 1) is the stiffness linearised at ``overlap``; for the linear law
+        this is exact and independent of ``overlap``. The damped contact lasts longer, so this is a bound.
+        """
+        effective_stiffness = self.exponent * self.stiffness * overlap ** (self.exponent - 1.0)
+        return math.pi * math.sqrt(reduced_mass / effective_stiffness)
+
+
+class RunConfig(BaseModel):
+    """One state point: contact model, density, shear rate and run length.
+
+    Attributes (units in brackets):
+        model: "linear" or "hertz" preset; ``stiffness`` / ``exponent`` override the preset.
+        damping: zeta [M / time], >= 0.
+        phi: volume fraction (pi/6) sum d_i**3 / V, 0 < phi < 0.74.
+        rate: shear rate gamma [1 / time], > 0; flow along y, gradient along z.
+        strain: production strain averaged over, > 0.
+        transient: strain sheared first and discarded, >= 0.
+        n: number of particles, >= 2.
+        seed: seed of the random initial placement, >= 0.
+        dt: time step [time]; default: smallest binary contact time / 50 (see ``default_dt``).
+        skin: Verlet skin [d]; default 0.1.
+        sample_every: steps between samples; default: production steps / 20000, at least 1.
+        snapshots: configurations written to ``trajectory.gsd`` over the production run.
+        diameters: the two diameters [d]; large_fraction: number fraction of the first.
+        masses follow m = (d / d_large)**3 [M].
+        box_aspect: Lx : Ly : Lz (cubic by default).
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    model: Literal["linear", "hertz"] = "linear"
+    stiffness: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | None = None
+    exponent: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] | None = None
+    damping: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 1.0
+    phi: Annotated[float, Field(gt=0.0, lt=PHI_MAX, allow_inf_nan=False)] = 0.62
+    rate: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] = 1.0e-3
+    strain: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] = 2.0
+    transient: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 1.0
+    n: Annotated[int, Field(ge=2)] = 1000
+    seed: Annotated[int, Field(ge=0)] = 1
+    dt: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | None = None
+    skin: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | None = None
+    sample_every: Annotated[int, Field(ge=1)] | None = None
+    snapshots: Annotated[int, Field(ge=0)] = 0
+    diameters: tuple[
+        Annotated[float, Field(gt=0.0, allow_inf_nan=False)], Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+    ] = (1.0, 0.7)
+    large_fraction: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = 0.5
+    box_aspect: tuple[
+        Annotated[float, Field(gt=0.0, allow_inf_nan=False)],
+        Annotated[float, Field(gt=0.0, allow_inf_nan=False)],
+        Annotated[float, Field(gt=0.0, allow_inf_nan=False)],
+    ] = (1.0, 1.0, 1.0)
+
+    @model_validator(mode="after")
+    def _diameters_ordered(self) -> RunConfig:
+        if self.diameters[0] < self.diameters[1]:
+            raise ValueError("diameters: the first (large) diameter must be >= the second")
+        return self
+
+    @property
+    def contact_model(self) -> ContactModel:
+        base = ContactModel.preset(self.model, damping=self.damping)
+        overrides = {key: value for key, value in (("stiffness", self.stiffness), ("exponent", self.exponent))
+                     if value is not None}
+        if overrides:
+            return base.model_copy(update={"name": "custom", **overrides})
+        return base
+
+    @property
+    def masses(self) -> tuple[float, float]:
+        return (1.0, (self.diameters[1] / self.diameters[0]) ** 3)
+
+    def default_dt(self) -> float:
+        """Smallest binary contact time (two small particles) / STEPS_PER_CONTACT."""
+        reduced_mass = 0.5 * self.masses[1]
+        return self.contact_model.contact_time(reduced_mass) / STEPS_PER_CONTACT
+
+    @property
+    def time_step(self) -> float:
+        return self.dt if self.dt is not None else self.default_dt()
+
+    @property
+    def skin_length(self) -> float:
+        return self.skin if self.skin is not None else 0.1 * self.diameters[0]
+
+    def steps_for_strain(self, strain: float) -> int:
+        return int(math.ceil(strain / (self.rate * self.time_step) - 1e-9))
+
+    @property
+    def production_steps(self) -> int:
+        return self.steps_for_strain(self.strain)
+
+    @property
+    def transient_steps(self) -> int:
+        return self.steps_for_strain(self.transient) if self.transient > 0 else 0
+
+    @property
+    def sampling_interval(self) -> int:
+        if self.sample_every is not None:
+            return self.sample_every
+        return max(1, self.production_steps // 20000)
+
+
+def format_validation_error(error: ValidationError) -> str:
+    """One line per problem, each naming the parameter (as its CLI flag) and what is allowed."""
+    parts = []
+    for item in error.errors():
+        location = ".".join(str(part) for part in item["loc"] if not isinstance(part, int))
+        flag = f"--{location.replace('_', '-')}" if location else "input"
+        message = item["msg"].removeprefix("Value error, ")
+        value: Any = item.get("input")
+        parts.append(f"{flag}: {message} (got {value!r})" if location else message)
+    return "; ".join(parts)

@@ -1,0 +1,247 @@
+"""Python face of the compiled engine: particle systems, FIRE relaxation, SLLOD shear.
+
+All arrays are float64, positions (N, 3) in a box centred on the origin, velocities *peculiar*
+(lab velocity minus the streaming velocity gamma * z * y_hat). See docs/conventions.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from jamrheo.config import ContactModel
+from jamrheo.kernels import STATUS_OK
+from jamrheo.kernels import contacts as _contacts
+from jamrheo.kernels import fire as _fire
+from jamrheo.kernels import neighbours as _neighbours
+from jamrheo.kernels import sllod as _sllod
+
+FloatArray = NDArray[np.float64]
+
+
+class SimulationError(RuntimeError):
+    """The integration became unphysical (non-finite numbers, runaway overlap)."""
+
+
+@dataclass
+class ParticleSystem:
+    """Spheres in a periodic box.
+
+    Attributes:
+        positions: (N, 3) [d], inside [-L/2, L/2) per axis.
+        diameters: (N,) [d].
+        masses: (N,) [M].
+        box: (3,) box lengths Lx, Ly, Lz [d].
+    """
+
+    positions: FloatArray
+    diameters: FloatArray
+    masses: FloatArray
+    box: FloatArray
+
+    @property
+    def n(self) -> int:
+        return int(self.positions.shape[0])
+
+    @property
+    def volume(self) -> float:
+        return float(np.prod(self.box))
+
+    @property
+    def volume_fraction(self) -> float:
+        return float(math.pi / 6.0 * np.sum(self.diameters**3) / self.volume)
+
+
+def bidisperse_system(
+    n: int,
+    phi: float,
+    seed: int,
+    diameters: tuple[float, float] = (1.0, 0.7),
+    large_fraction: float = 0.5,
+    box_aspect: tuple[float, float, float] = (1.0, 1.0, 1.0),
+) -> ParticleSystem:
+    """Random (overlapping) placement of a bidisperse mixture at volume fraction ``phi``.
+
+    The first ``round(large_fraction * n)`` particles are large; masses are (d / d_large)**3, so the
+    large mass is 1. The box has the shape ``box_aspect`` and the volume that gives exactly ``phi``.
+    Deterministic for a given ``seed`` (numpy's PCG64).
+    """
+    n_large = int(round(large_fraction * n))
+    particle_diameters = np.full(n, diameters[1])
+    particle_diameters[:n_large] = diameters[0]
+    masses = (particle_diameters / diameters[0]) ** 3
+    volume = math.pi / 6.0 * float(np.sum(particle_diameters**3)) / phi
+    aspect = np.asarray(box_aspect, dtype=np.float64)
+    box = aspect * (volume / float(np.prod(aspect))) ** (1.0 / 3.0)
+    rng = np.random.default_rng(seed)
+    positions = (rng.random((n, 3)) - 0.5) * box
+    return ParticleSystem(positions=positions, diameters=particle_diameters, masses=masses, box=box)
+
+
+@dataclass
+class RelaxationResult:
+    iterations: int
+    max_force: float
+    elastic_energy: float
+    converged: bool
+
+
+def relax_overlaps(
+    system: ParticleSystem,
+    model: ContactModel,
+    dt: float,
+    skin: float,
+    force_tolerance: float | None = None,
+    max_iterations: int = 200_000,
+) -> RelaxationResult:
+    """FIRE-minimise the elastic energy of ``system`` in place (no damping, no shear).
+
+    ``force_tolerance`` [force] defaults to 1e-9 k d**alpha: far below the contact forces of any
+    sheared state, so the minimum is reached for practical purposes.
+    """
+    tolerance = force_tolerance if force_tolerance is not None else 1e-9 * model.stiffness
+    iterations, max_force, energy, status = _fire.minimise(
+        system.positions, system.masses, system.diameters, system.box, 0.0, skin,
+        model.stiffness, model.exponent, model.exponent_code, dt, 10.0 * dt, tolerance, max_iterations,
+    )
+    if status != STATUS_OK or not np.all(np.isfinite(system.positions)):
+        raise SimulationError("FIRE relaxation produced non-finite positions")
+    return RelaxationResult(int(iterations), float(max_force), float(energy), bool(max_force < tolerance))
+
+
+def neighbour_list(
+    positions: FloatArray, diameters: FloatArray, box: FloatArray, shear_offset: float, skin: float,
+    brute_force: bool = False,
+) -> tuple[NDArray[np.int64], NDArray[np.int32]]:
+    """Half Verlet list (CSR ``start``, ``index``) of pairs closer than (d_i + d_j)/2 + skin."""
+    builder = _neighbours.build_brute_force if brute_force else _neighbours.build_cell_list
+    start, index, status = builder(positions, diameters, box, shear_offset, skin)
+    if status != STATUS_OK:
+        raise SimulationError("neighbour search met non-finite positions")
+    return start, index
+
+
+SAMPLE_COLUMNS = (
+    "step", "p_xx", "p_yy", "p_zz", "p_yz", "p_xz", "p_xy",
+    "kinetic_energy", "elastic_energy", "dissipation_rate", "contacts", "max_overlap",
+)
+
+
+@dataclass
+class ShearSimulation:
+    """SLLOD shear of a particle system under Lees–Edwards boundaries.
+
+    Attributes:
+        system: particles (positions are updated in place).
+        model: contact law.
+        shear_rate: gamma [1/time] >= 0; strain = gamma * dt * step.
+        dt: time step [time].
+        skin: Verlet skin [d].
+        velocities: peculiar velocities [d/time], zero unless given.
+        step: global step index of the current state.
+    """
+
+    system: ParticleSystem
+    model: ContactModel
+    shear_rate: float
+    dt: float
+    skin: float
+    velocities: FloatArray | None = None
+    step: int = 0
+    forces: FloatArray = field(init=False)
+    n_rebuilds: int = field(init=False, default=0)
+
+    def __post_init__(self) -> None:
+        if self.velocities is None:
+            self.velocities = np.zeros_like(self.system.positions)
+        self._displacement = np.zeros_like(self.system.positions)
+        self.forces = np.zeros_like(self.system.positions)
+        self._rebuild()
+        self._compute_forces()
+
+    @property
+    def strain(self) -> float:
+        return self.shear_rate * self.dt * self.step
+
+    @property
+    def shear_offset(self) -> float:
+        """Lees–Edwards offset [d] of the image above, in [-Ly/2, Ly/2)."""
+        return float(_sllod.shear_offset_at(self.strain, self.system.box))
+
+    @property
+    def peculiar_velocities(self) -> FloatArray:
+        assert self.velocities is not None
+        return self.velocities
+
+    @property
+    def lab_velocities(self) -> FloatArray:
+        """Lab-frame velocities: peculiar + gamma z y_hat."""
+        lab = self.peculiar_velocities.copy()
+        lab[:, 1] += self.shear_rate * self.system.positions[:, 2]
+        return lab
+
+    def _rebuild(self) -> None:
+        self._start, self._index = neighbour_list(
+            self.system.positions, self.system.diameters, self.system.box, self.shear_offset, self.skin
+        )
+        self._displacement[:] = 0.0
+        self._strain_at_build = self.strain
+
+    def _compute_forces(self) -> None:
+        _contacts.contact_forces(
+            self.system.positions, self.peculiar_velocities, self.system.diameters, self.system.box,
+            self.shear_offset, self.shear_rate, self._start, self._index, self.model.stiffness,
+            self.model.exponent, self.model.exponent_code, self.model.damping, self.forces,
+            np.zeros((3, 3)), False,
+        )
+
+    def advance(self, n_steps: int, sample_every: int = 0) -> FloatArray:
+        """Advance ``n_steps`` in one compiled call; return the samples taken (rows of SAMPLE_COLUMNS).
+
+        A sample is taken after every step whose global index is a multiple of ``sample_every``
+        (0: none). Stresses are per volume [force/d**2], energies total [M d**2/time**2].
+        """
+        if n_steps < 0:
+            raise ValueError(f"n_steps: must be >= 0 (got {n_steps})")
+        capacity = 0
+        if sample_every > 0:
+            capacity = (self.step + n_steps) // sample_every - self.step // sample_every
+        samples = np.zeros((capacity, _sllod.N_COLUMNS))
+        start, index, strain_at_build, rebuilds, n_samples, steps_done, status = _sllod.advance(
+            self.system.positions, self.peculiar_velocities, self.forces, self.system.masses,
+            self.system.diameters, self.system.box, self.shear_rate, self.dt, self.step, n_steps,
+            max(sample_every, 1) if sample_every > 0 else n_steps + self.step + 1, samples,
+            self._start, self._index, self._displacement, self._strain_at_build, self.skin,
+            self.model.stiffness, self.model.exponent, self.model.exponent_code, self.model.damping,
+        )
+        self._start, self._index, self._strain_at_build = start, index, float(strain_at_build)
+        self.n_rebuilds += int(rebuilds)
+        self.step += int(steps_done)
+        if status != STATUS_OK:
+            raise SimulationError(
+                f"integration became non-finite at step {self.step} (strain {self.strain:.6g}); "
+                "reduce --dt or check the parameters"
+            )
+        return samples[:n_samples]
+
+    def observables(self) -> dict[str, float]:
+        """Instantaneous stress tensor components, energies and contacts of the current state."""
+        virial = np.zeros((3, 3))
+        scratch = np.zeros_like(self.forces)
+        energy, dissipation, n_contacts, max_overlap = _contacts.contact_forces(
+            self.system.positions, self.peculiar_velocities, self.system.diameters, self.system.box,
+            self.shear_offset, self.shear_rate, self._start, self._index, self.model.stiffness,
+            self.model.exponent, self.model.exponent_code, self.model.damping, scratch, virial, True,
+        )
+        c = self.peculiar_velocities
+        kinetic = np.einsum("i,ia,ib->ab", self.system.masses, c, c)
+        stress = (kinetic + virial) / self.system.volume
+        return {
+            "p_xx": float(stress[0, 0]), "p_yy": float(stress[1, 1]), "p_zz": float(stress[2, 2]),
+            "p_yz": float(stress[1, 2]), "kinetic_energy": float(0.5 * np.trace(kinetic)),
+            "elastic_energy": float(energy), "dissipation_rate": float(dissipation),
+            "contacts": float(n_contacts), "max_overlap": float(max_overlap),
+        }

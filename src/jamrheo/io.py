@@ -1,0 +1,115 @@
+"""Output files, each written to a temporary name in the same directory and renamed into place.
+
+- ``summary.json``: inputs and averaged observables.
+- ``timeseries.h5``: one dataset per sampled observable (HDF5, h5py).
+- ``trajectory.gsd``: configurations (gsd, HOOMD schema) that OVITO and freud open directly.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+@contextmanager
+def atomic_path(target: Path) -> Iterator[Path]:
+    """Yield a temporary path next to ``target``; rename it onto ``target`` only if the block succeeds."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.close(handle)
+    temporary_path = Path(temporary)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(temporary_path, 0o666 & ~umask)  # mkstemp creates 0600; give the usual file mode
+    try:
+        yield temporary_path
+        os.replace(temporary_path, target)
+    finally:
+        if temporary_path.exists():
+            temporary_path.unlink()
+
+
+def write_json(target: Path, payload: Mapping[str, Any]) -> None:
+    with atomic_path(target) as temporary:
+        temporary.write_text(json.dumps(payload, indent=2, sort_keys=True) + "\n")
+
+
+def write_timeseries(
+    target: Path, columns: Mapping[str, NDArray[np.float64]], attributes: Mapping[str, Any]
+) -> None:
+    """One 1-D dataset per column; ``attributes`` (JSON-encoded when not scalar) on the root group."""
+    import h5py
+
+    with atomic_path(target) as temporary:
+        with h5py.File(temporary, "w") as handle:
+            for name, values in columns.items():
+                handle.create_dataset(name, data=values, compression="gzip", shuffle=True)
+            for key, value in attributes.items():
+                handle.attrs[key] = value if isinstance(value, int | float | str) else json.dumps(value)
+
+
+def read_timeseries(path: Path) -> dict[str, NDArray[np.float64]]:
+    import h5py
+
+    with h5py.File(path, "r") as handle:
+        return {name: np.asarray(handle[name]) for name in handle}
+
+
+def gsd_box(box: NDArray[np.float64], shear_offset: float) -> list[float]:
+    """HOOMD box [Lx, Ly, Lz, xy, xz, yz]: the Lees–Edwards offset is the tilt yz = offset / Lz."""
+    return [float(box[0]), float(box[1]), float(box[2]), 0.0, 0.0, float(shear_offset / box[2])]
+
+
+def positions_in_tilted_box(
+    positions: NDArray[np.float64], box: NDArray[np.float64], shear_offset: float
+) -> NDArray[np.float64]:
+    """Shift y by multiples of Ly so each particle lies inside the HOOMD parallelepiped with tilt yz."""
+    tilt = shear_offset / box[2]
+    shifted = positions.copy()
+    sheared_y = positions[:, 1] - tilt * positions[:, 2]
+    shifted[:, 1] -= np.floor(sheared_y / box[1] + 0.5) * box[1]
+    return shifted
+
+
+def write_gsd(
+    target: Path,
+    frames: Sequence[Mapping[str, Any]],
+    diameters: NDArray[np.float64],
+    masses: NDArray[np.float64],
+) -> None:
+    """Frames: dicts with ``step``, ``positions``, ``lab_velocities``, ``box``, ``shear_offset``, ``strain``.
+
+    Type 'A' is the large species, 'B' the small one. ``particles/velocity`` holds lab-frame velocities;
+    ``log/jamrheo/strain`` and ``log/jamrheo/shear_offset`` record the shear state.
+    """
+    import gsd.hoomd
+
+    large = diameters == diameters.max()
+    typeid = np.where(large, 0, 1).astype(np.uint32)
+    with atomic_path(target) as temporary:
+        with gsd.hoomd.open(name=str(temporary), mode="w") as trajectory:
+            for frame_data in frames:
+                frame = gsd.hoomd.Frame()
+                frame.configuration.step = int(frame_data["step"])
+                frame.configuration.dimensions = 3
+                frame.configuration.box = gsd_box(frame_data["box"], frame_data["shear_offset"])
+                frame.particles.N = int(diameters.size)
+                frame.particles.types = ["A", "B"]
+                frame.particles.typeid = typeid
+                frame.particles.diameter = diameters.astype(np.float32)
+                frame.particles.mass = masses.astype(np.float32)
+                frame.particles.position = positions_in_tilted_box(
+                    frame_data["positions"], frame_data["box"], frame_data["shear_offset"]
+                ).astype(np.float32)
+                frame.particles.velocity = np.asarray(frame_data["lab_velocities"], dtype=np.float32)
+                frame.log["jamrheo/strain"] = np.array([frame_data["strain"]], dtype=np.float64)
+                frame.log["jamrheo/shear_offset"] = np.array([frame_data["shear_offset"]], dtype=np.float64)
+                trajectory.append(frame)

@@ -1,0 +1,125 @@
+"""Normal contact forces of frictionless spheres, summed over a neighbour list.
+
+Pair law (Hatano's model, damping sign made dissipative): for overlap
+``delta = (d_i + d_j)/2 - |r_ij| > 0``,
+
+    F_ij = [k delta**alpha - zeta (n_ij . v_ij)] n_ij,   n_ij = r_ij / |r_ij|,  r_ij = r_i - r_j,
+
+with ``v_ij`` the full relative velocity: peculiar part plus the streaming part ``gamma * dz * y_hat``
+of the minimum image. F_ij is the force on i; j gets -F_ij. The force may turn tensile near the end of
+a damped contact (as in the analytic spring–dashpot); there is no clamping. The elastic energy of a
+contact is ``k delta**(alpha+1) / (alpha+1)`` and its dissipation rate ``zeta (n . v_ij)**2``.
+"""
+
+import numpy as np
+from numba import njit
+
+from jamrheo.kernels.geometry import minimum_image
+
+
+@njit(cache=True, inline="always")
+def _overlap_power(delta, exponent, exponent_code):
+    # exponent_code: 0 -> alpha = 1, 1 -> alpha = 1.5, 2 -> generic pow (slow path)
+    if exponent_code == 0:
+        return delta
+    if exponent_code == 1:
+        return delta * np.sqrt(delta)
+    return delta**exponent
+
+
+@njit(cache=True)
+def contact_forces(
+    positions,
+    velocities,
+    diameters,
+    box,
+    shear_offset,
+    shear_rate,
+    neighbour_start,
+    neighbour_index,
+    stiffness,
+    exponent,
+    exponent_code,
+    damping,
+    forces,
+    virial,
+    want_observables,
+):
+    """Overwrite ``forces`` (N, 3) with the contact forces; return contact observables.
+
+    ``velocities`` are peculiar velocities. When ``want_observables`` is true, ``virial`` (3, 3) is
+    overwritten with sum_{i<j} r_ij,a F_ij,b (no 1/V) and the returned tuple
+    ``(elastic_energy, dissipation_rate, n_contacts, max_overlap)`` is filled; otherwise those are zero
+    and ``virial`` is untouched.
+    """
+    n = positions.shape[0]
+    box_x, box_y, box_z = box[0], box[1], box[2]
+    forces[:, :] = 0.0
+    v_xx = v_yy = v_zz = v_xy = v_xz = v_yz = 0.0
+    energy = 0.0
+    dissipation = 0.0
+    n_contacts = 0
+    max_overlap = 0.0
+    for i in range(n):
+        xi = positions[i, 0]
+        yi = positions[i, 1]
+        zi = positions[i, 2]
+        ui = velocities[i, 0]
+        vi = velocities[i, 1]
+        wi = velocities[i, 2]
+        radius_i = 0.5 * diameters[i]
+        fxi = fyi = fzi = 0.0
+        for slot in range(neighbour_start[i], neighbour_start[i + 1]):
+            j = neighbour_index[slot]
+            dx, dy, dz, _ = minimum_image(
+                xi - positions[j, 0], yi - positions[j, 1], zi - positions[j, 2], box_x, box_y, box_z, shear_offset
+            )
+            contact = radius_i + 0.5 * diameters[j]
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 >= contact * contact:
+                continue
+            r = np.sqrt(r2)
+            delta = contact - r
+            inv_r = 1.0 / r
+            nx = dx * inv_r
+            ny = dy * inv_r
+            nz = dz * inv_r
+            normal_velocity = (
+                nx * (ui - velocities[j, 0])
+                + ny * (vi - velocities[j, 1] + shear_rate * dz)
+                + nz * (wi - velocities[j, 2])
+            )
+            elastic = stiffness * _overlap_power(delta, exponent, exponent_code)
+            f = elastic - damping * normal_velocity
+            fx = f * nx
+            fy = f * ny
+            fz = f * nz
+            fxi += fx
+            fyi += fy
+            fzi += fz
+            forces[j, 0] -= fx
+            forces[j, 1] -= fy
+            forces[j, 2] -= fz
+            if want_observables:
+                v_xx += dx * fx
+                v_yy += dy * fy
+                v_zz += dz * fz
+                v_xy += dx * fy
+                v_xz += dx * fz
+                v_yz += dy * fz
+                energy += elastic * delta / (exponent + 1.0)
+                dissipation += damping * normal_velocity * normal_velocity
+                n_contacts += 1
+                if delta > max_overlap:
+                    max_overlap = delta
+        forces[i, 0] += fxi
+        forces[i, 1] += fyi
+        forces[i, 2] += fzi
+    if want_observables:
+        virial[0, 0] = v_xx
+        virial[1, 1] = v_yy
+        virial[2, 2] = v_zz
+        virial[0, 1] = virial[1, 0] = v_xy
+        virial[0, 2] = virial[2, 0] = v_xz
+        virial[1, 2] = virial[2, 1] = v_yz
+    return energy, dissipation, n_contacts, max_overlap

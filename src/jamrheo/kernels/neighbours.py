@@ -1,0 +1,139 @@
+"""Verlet neighbour lists under Lees–Edwards boundaries: cell-list build and brute-force reference.
+
+Lists are half lists in CSR form: the neighbours j > i of particle i are
+``neighbour_index[neighbour_start[i]:neighbour_start[i + 1]]``. A pair is listed when its
+minimum-image distance is below ``(d_i + d_j)/2 + skin``. Only indices are stored, never image
+shifts: the force kernel recomputes the minimum image at every call, so wrapping a particle across
+the sheared boundary between rebuilds cannot corrupt the list.
+"""
+
+import numpy as np
+from numba import njit
+
+from jamrheo.kernels import STATUS_LIST_OVERFLOW, STATUS_OK
+from jamrheo.kernels.geometry import minimum_image, wrap_centred
+
+
+@njit(cache=True)
+def _grow(buffer, count):
+    if count < buffer.shape[0]:
+        return buffer
+    bigger = np.empty(2 * buffer.shape[0], dtype=buffer.dtype)
+    bigger[:count] = buffer[:count]
+    return bigger
+
+
+@njit(cache=True, inline="always")
+def _within_list_range(positions, diameters, box, shear_offset, skin, i, j):
+    dx, dy, dz, _ = minimum_image(
+        positions[i, 0] - positions[j, 0],
+        positions[i, 1] - positions[j, 1],
+        positions[i, 2] - positions[j, 2],
+        box[0],
+        box[1],
+        box[2],
+        shear_offset,
+    )
+    reach = 0.5 * (diameters[i] + diameters[j]) + skin
+    return dx * dx + dy * dy + dz * dz < reach * reach
+
+
+@njit(cache=True)
+def build_brute_force(positions, diameters, box, shear_offset, skin):
+    """O(N^2) reference list (also used when the box is narrower than three cells)."""
+    n = positions.shape[0]
+    start = np.zeros(n + 1, dtype=np.int64)
+    index = np.empty(max(16, 16 * n), dtype=np.int32)
+    count = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            if _within_list_range(positions, diameters, box, shear_offset, skin, i, j):
+                index = _grow(index, count)
+                index[count] = j
+                count += 1
+        start[i + 1] = count
+    return start, index[:count].copy(), STATUS_OK
+
+
+@njit(cache=True, inline="always")
+def _cell_coordinate(value, length, n_cells):
+    c = int(np.floor((value / length + 0.5) * n_cells))
+    if c < 0:
+        c = 0
+    elif c >= n_cells:
+        c = n_cells - 1
+    return c
+
+
+@njit(cache=True)
+def build_cell_list(positions, diameters, box, shear_offset, skin):
+    """O(N) list from a cell grid whose cells are at least ``max(d) + skin`` wide.
+
+    Across the z faces the layer of cells on the other side is searched around the y cell of
+    ``y -+ shear_offset`` (the sheared image), so no Lees–Edwards pair is missed whatever the offset.
+    Needs at least three cells per direction (else each neighbour cell would be visited twice);
+    below that it falls back to the brute-force search.
+    """
+    n = positions.shape[0]
+    reach_max = diameters.max() + skin
+    ncx = int(np.floor(box[0] / reach_max))
+    ncy = int(np.floor(box[1] / reach_max))
+    ncz = int(np.floor(box[2] / reach_max))
+    if ncx < 3 or ncy < 3 or ncz < 3:
+        return build_brute_force(positions, diameters, box, shear_offset, skin)
+
+    for i in range(n):
+        for a in range(3):
+            if not np.isfinite(positions[i, a]):
+                return np.zeros(n + 1, dtype=np.int64), np.empty(0, dtype=np.int32), STATUS_LIST_OVERFLOW
+
+    n_cells = ncx * ncy * ncz
+    cell_of = np.empty(n, dtype=np.int64)
+    cell_count = np.zeros(n_cells + 1, dtype=np.int64)
+    for i in range(n):
+        cx = _cell_coordinate(positions[i, 0], box[0], ncx)
+        cy = _cell_coordinate(positions[i, 1], box[1], ncy)
+        cz = _cell_coordinate(positions[i, 2], box[2], ncz)
+        c = (cz * ncy + cy) * ncx + cx
+        cell_of[i] = c
+        cell_count[c + 1] += 1
+    cell_start = np.cumsum(cell_count)
+    fill = cell_start[:-1].copy()
+    members = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        c = cell_of[i]
+        members[fill[c]] = i
+        fill[c] += 1
+
+    start = np.zeros(n + 1, dtype=np.int64)
+    index = np.empty(max(16, 16 * n), dtype=np.int32)
+    count = 0
+    for i in range(n):
+        cx = _cell_coordinate(positions[i, 0], box[0], ncx)
+        cz = _cell_coordinate(positions[i, 2], box[2], ncz)
+        for step_z in range(-1, 2):
+            nz = cz + step_z
+            y_search = positions[i, 1]
+            if nz < 0:
+                # the layer at the top, seen from below, is displaced by -offset: j sits near y + offset
+                nz += ncz
+                y_search = wrap_centred(y_search + shear_offset, box[1])
+            elif nz >= ncz:
+                nz -= ncz
+                y_search = wrap_centred(y_search - shear_offset, box[1])
+            cy = _cell_coordinate(y_search, box[1], ncy)
+            for step_y in range(-1, 2):
+                ny = (cy + step_y) % ncy
+                for step_x in range(-1, 2):
+                    nx = (cx + step_x) % ncx
+                    c = (nz * ncy + ny) * ncx + nx
+                    for slot in range(cell_start[c], cell_start[c + 1]):
+                        j = members[slot]
+                        if j <= i:
+                            continue
+                        if _within_list_range(positions, diameters, box, shear_offset, skin, i, j):
+                            index = _grow(index, count)
+                            index[count] = j
+                            count += 1
+        start[i + 1] = count
+    return start, index[:count].copy(), STATUS_OK

@@ -1,0 +1,208 @@
+"""SLLOD integrator under Lees–Edwards boundaries, many steps per call.
+
+Equations of motion in terms of the peculiar velocity c_i = p_i / m_i (flow y, gradient z):
+
+    dr_i/dt = c_i + gamma z_i y_hat,        dc_i/dt = F_i / m_i - gamma c_{z,i} y_hat.
+
+One step is the symmetric (Strang) composition of three exactly solvable flows
+
+    K(dt/2) S(dt/2) D(dt) S(dt/2) K(dt/2)
+
+with K the force kick, S the SLLOD coupling c_y -= gamma c_z t (c_z fixed) and D the drift
+r += c t + gamma (z t + c_z t^2 / 2) y_hat (c fixed). For velocity-independent forces this is
+time-reversible and second order. The dashpot needs the velocity at t + dt, which the final kick is
+about to produce; it is taken from the predictor c* = c(t+dt/2) + (dt/2) F(t)/m, whose error is O(dt^2),
+so the damping force is accurate to O(dt^2) and the scheme stays second order (not reversible when
+zeta > 0, which a dissipative system is not anyway).
+
+The Lees–Edwards offset used for the force call is the offset at t + dt, the time of the positions.
+"""
+
+import numpy as np
+from numba import njit
+
+from jamrheo.kernels import STATUS_NONFINITE, STATUS_OK
+from jamrheo.kernels.contacts import contact_forces
+from jamrheo.kernels.geometry import wrap_centred
+from jamrheo.kernels.neighbours import build_cell_list
+
+# Columns of the sample table written by ``advance``.
+COL_STEP = 0
+COL_P_XX = 1
+COL_P_YY = 2
+COL_P_ZZ = 3
+COL_P_YZ = 4
+COL_P_XZ = 5
+COL_P_XY = 6
+COL_KINETIC = 7
+COL_ELASTIC = 8
+COL_DISSIPATION = 9
+COL_CONTACTS = 10
+COL_MAX_OVERLAP = 11
+N_COLUMNS = 12
+
+
+@njit(cache=True, inline="always")
+def shear_offset_at(strain, box):
+    """Lees–Edwards offset for accumulated strain ``strain``, wrapped into [-Ly/2, Ly/2)."""
+    return wrap_centred(strain * box[2], box[1])
+
+
+@njit(cache=True)
+def list_needs_rebuild(displacement, strain_since_build, reach_max_diameter, skin):
+    """True once a pair outside the list range may have come into contact.
+
+    ``displacement`` is each particle's motion relative to the affine flow since the build
+    (s = r - strain z y_hat). A pair's separation then changed by at most
+    |ds_i| + |ds_j| + |strain| * |z_ij|, and |z_ij| < max diameter for a touching pair.
+    """
+    max2 = 0.0
+    for i in range(displacement.shape[0]):
+        d2 = displacement[i, 0] ** 2 + displacement[i, 1] ** 2 + displacement[i, 2] ** 2
+        if d2 > max2:
+            max2 = d2
+    return 2.0 * np.sqrt(max2) + abs(strain_since_build) * reach_max_diameter >= skin
+
+
+@njit(cache=True)
+def advance(
+    positions,
+    velocities,
+    forces,
+    masses,
+    diameters,
+    box,
+    shear_rate,
+    dt,
+    first_step,
+    n_steps,
+    sample_every,
+    samples,
+    neighbour_start,
+    neighbour_index,
+    displacement,
+    strain_at_build,
+    skin,
+    stiffness,
+    exponent,
+    exponent_code,
+    damping,
+):
+    """Advance ``n_steps`` SLLOD steps in place.
+
+    ``first_step`` is the global index of the current state (strain = shear_rate * dt * step), so the
+    offset is computed from the step count and never accumulates rounding. ``forces`` must hold the
+    forces of the current state on entry and holds those of the final state on return. A sample is
+    written to the next row of ``samples`` (see the ``COL_*`` columns) after every step whose global index
+    is a multiple of ``sample_every``.
+
+    Returns ``(neighbour_start, neighbour_index, strain_at_build, n_rebuilds, n_samples, steps_done, status)``.
+    """
+    n = positions.shape[0]
+    box_x, box_y, box_z = box[0], box[1], box[2]
+    volume = box_x * box_y * box_z
+    half_dt = 0.5 * dt
+    inverse_masses = 1.0 / masses
+    predicted = np.empty_like(velocities)
+    virial = np.zeros((3, 3))
+    reach_max_diameter = diameters.max()
+    n_rebuilds = 0
+    n_samples = 0
+    status = STATUS_OK
+    for k in range(n_steps):
+        step = first_step + k + 1
+        strain_new = shear_rate * dt * step
+        strain_mid = shear_rate * dt * (step - 0.5)
+        offset = shear_offset_at(strain_new, box)
+        affine_mid = strain_mid - strain_at_build
+        for i in range(n):
+            # K(dt/2) then S(dt/2)
+            cx = velocities[i, 0] + half_dt * forces[i, 0] * inverse_masses[i]
+            cy = velocities[i, 1] + half_dt * forces[i, 1] * inverse_masses[i]
+            cz = velocities[i, 2] + half_dt * forces[i, 2] * inverse_masses[i]
+            cy -= shear_rate * half_dt * cz
+            # D(dt), exact
+            z_old = positions[i, 2]
+            x = positions[i, 0] + dt * cx
+            y = positions[i, 1] + dt * (cy + shear_rate * z_old) + half_dt * shear_rate * cz * dt
+            z = z_old + dt * cz
+            displacement[i, 0] += dt * cx
+            displacement[i, 1] += dt * (cy - affine_mid * cz)
+            displacement[i, 2] += dt * cz
+            image_z = np.floor(z / box_z + 0.5)
+            if image_z != 0.0:
+                z -= image_z * box_z
+                y -= image_z * offset
+            positions[i, 0] = wrap_centred(x, box_x)
+            positions[i, 1] = wrap_centred(y, box_y)
+            positions[i, 2] = z
+            # S(dt/2); the final K(dt/2) follows the force call
+            cy -= shear_rate * half_dt * cz
+            velocities[i, 0] = cx
+            velocities[i, 1] = cy
+            velocities[i, 2] = cz
+            predicted[i, 0] = cx + half_dt * forces[i, 0] * inverse_masses[i]
+            predicted[i, 1] = cy + half_dt * forces[i, 1] * inverse_masses[i]
+            predicted[i, 2] = cz + half_dt * forces[i, 2] * inverse_masses[i]
+
+        if list_needs_rebuild(displacement, strain_new - strain_at_build, reach_max_diameter, skin):
+            neighbour_start, neighbour_index, status = build_cell_list(positions, diameters, box, offset, skin)
+            if status != STATUS_OK:
+                return neighbour_start, neighbour_index, strain_at_build, n_rebuilds, n_samples, k + 1, status
+            displacement[:, :] = 0.0
+            strain_at_build = strain_new
+            n_rebuilds += 1
+
+        sampling = step % sample_every == 0
+        energy, dissipation, n_contacts, max_overlap = contact_forces(
+            positions,
+            predicted,
+            diameters,
+            box,
+            offset,
+            shear_rate,
+            neighbour_start,
+            neighbour_index,
+            stiffness,
+            exponent,
+            exponent_code,
+            damping,
+            forces,
+            virial,
+            sampling,
+        )
+        kin_xx = kin_yy = kin_zz = kin_yz = kin_xz = kin_xy = 0.0
+        for i in range(n):
+            velocities[i, 0] += half_dt * forces[i, 0] * inverse_masses[i]
+            velocities[i, 1] += half_dt * forces[i, 1] * inverse_masses[i]
+            velocities[i, 2] += half_dt * forces[i, 2] * inverse_masses[i]
+            if sampling:
+                m = masses[i]
+                cx = velocities[i, 0]
+                cy = velocities[i, 1]
+                cz = velocities[i, 2]
+                kin_xx += m * cx * cx
+                kin_yy += m * cy * cy
+                kin_zz += m * cz * cz
+                kin_yz += m * cy * cz
+                kin_xz += m * cx * cz
+                kin_xy += m * cx * cy
+        if sampling:
+            row = samples[n_samples]
+            row[COL_STEP] = step
+            row[COL_P_XX] = (kin_xx + virial[0, 0]) / volume
+            row[COL_P_YY] = (kin_yy + virial[1, 1]) / volume
+            row[COL_P_ZZ] = (kin_zz + virial[2, 2]) / volume
+            row[COL_P_YZ] = (kin_yz + virial[1, 2]) / volume
+            row[COL_P_XZ] = (kin_xz + virial[0, 2]) / volume
+            row[COL_P_XY] = (kin_xy + virial[0, 1]) / volume
+            row[COL_KINETIC] = 0.5 * (kin_xx + kin_yy + kin_zz)
+            row[COL_ELASTIC] = energy
+            row[COL_DISSIPATION] = dissipation
+            row[COL_CONTACTS] = n_contacts
+            row[COL_MAX_OVERLAP] = max_overlap
+            n_samples += 1
+            if not (np.isfinite(row[COL_KINETIC]) and np.isfinite(row[COL_P_YZ])):
+                status = STATUS_NONFINITE
+                return neighbour_start, neighbour_index, strain_at_build, n_rebuilds, n_samples, k + 1, status
+    return neighbour_start, neighbour_index, strain_at_build, n_rebuilds, n_samples, n_steps, status

@@ -190,13 +190,28 @@ class ShearSimulation:
         self._displacement[:] = 0.0
         self._strain_at_build = self.strain
 
-    def _compute_forces(self) -> None:
-        _contacts.contact_forces(
+    def _evaluate(
+        self, forces: FloatArray, virial: FloatArray, switching_window: bool
+    ) -> tuple[float, float, int, float]:
+        return _contacts.contact_forces(  # type: ignore[no-any-return]
             self.system.positions, self.peculiar_velocities, self.system.diameters, self.system.box,
             self.shear_offset, self.shear_rate, self._start, self._index, self.model.stiffness,
-            self.model.exponent, self.model.exponent_code, self.model.damping, self.forces,
-            np.zeros((3, 3)), False,
+            self.model.exponent, self.model.exponent_code, self.model.damping,
+            self.dt if switching_window else 0.0, forces, virial, True,
         )
+
+    def _compute_forces(self) -> None:
+        self._evaluate(self.forces, np.zeros((3, 3)), switching_window=True)
+
+    def force_on_current_state(self, switching_window: bool = False) -> FloatArray:
+        """Contact forces [force] at the current positions and peculiar velocities.
+
+        With ``switching_window=False`` the dashpot is the undiscretised step at delta = 0 (the exact
+        pair law); the integrator itself uses the window (see ``jamrheo.kernels.contacts``).
+        """
+        forces = np.zeros_like(self.forces)
+        self._evaluate(forces, np.zeros((3, 3)), switching_window)
+        return forces
 
     def advance(self, n_steps: int, sample_every: int = 0) -> FloatArray:
         """Advance ``n_steps`` in one compiled call; return the samples taken (rows of SAMPLE_COLUMNS).
@@ -228,13 +243,10 @@ class ShearSimulation:
         return samples[:n_samples]
 
     def observables(self) -> dict[str, float]:
-        """Instantaneous stress tensor components, energies and contacts of the current state."""
+        """Instantaneous stress tensor [force/d^2], energies [M d^2/time^2] and contacts, exact pair law."""
         virial = np.zeros((3, 3))
-        scratch = np.zeros_like(self.forces)
-        energy, dissipation, n_contacts, max_overlap = _contacts.contact_forces(
-            self.system.positions, self.peculiar_velocities, self.system.diameters, self.system.box,
-            self.shear_offset, self.shear_rate, self._start, self._index, self.model.stiffness,
-            self.model.exponent, self.model.exponent_code, self.model.damping, scratch, virial, True,
+        energy, dissipation, n_contacts, max_overlap = self._evaluate(
+            np.zeros_like(self.forces), virial, switching_window=False
         )
         c = self.peculiar_velocities
         kinetic = np.einsum("i,ia,ib->ab", self.system.masses, c, c)

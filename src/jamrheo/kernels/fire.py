@@ -56,7 +56,7 @@ def minimise(
     for iteration in range(max_iterations):
         energy, _, _, _ = contact_forces(
             positions, velocities, diameters, box, shear_offset, 0.0, start, index,
-            stiffness, exponent, exponent_code, 0.0, forces, virial, True,
+            stiffness, exponent, exponent_code, 0.0, dt, forces, virial, True,
         )
         power = 0.0
         v_norm2 = 0.0

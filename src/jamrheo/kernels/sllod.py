@@ -167,6 +167,7 @@ def advance(
             exponent,
             exponent_code,
             damping,
+            dt,
             forces,
             virial,
             sampling,

@@ -1,0 +1,87 @@
+"""Neighbour lists and forces under Lees–Edwards shift against the image-enumeration reference."""
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import reference
+from jamrheo import ContactModel, ShearSimulation, bidisperse_system, neighbour_list, relax_overlaps
+
+SKIN = 0.1
+
+
+def listed_pairs(start, index):
+    pairs = [(i, int(j)) for i in range(len(start) - 1) for j in index[start[i]:start[i + 1]]]
+    return pairs
+
+
+@st.composite
+def sheared_boxes(draw):
+    n = draw(st.integers(min_value=2, max_value=120))
+    box = np.array([draw(st.floats(min_value=3.4, max_value=7.0)) for _ in range(3)])
+    # offsets far from 0 and close to +-Ly/2 are where image bookkeeping usually breaks
+    kind = draw(st.sampled_from(["zero", "half", "uniform", "tiny"]))
+    if kind == "zero":
+        offset = 0.0
+    elif kind == "half":
+        offset = draw(st.sampled_from([-0.5, 0.5 - 1e-12])) * box[1] + draw(st.floats(-1e-6, 1e-6))
+    elif kind == "tiny":
+        offset = draw(st.floats(-1e-9, 1e-9))
+    else:
+        offset = draw(st.floats(-0.5, 0.5)) * box[1]
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    positions = (rng.random((n, 3)) - 0.5) * box
+    # push some particles onto the z faces so that pairs straddle the sheared boundary
+    on_face = rng.random(n) < 0.3
+    positions[on_face, 2] = np.where(rng.random(on_face.sum()) < 0.5, -0.5, 0.5 - 1e-9) * box[2]
+    diameters = np.where(rng.random(n) < 0.5, 1.0, 0.7)
+    return positions, diameters, box, offset
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(sheared_boxes())
+def test_cell_list_equals_brute_force_under_lees_edwards(case):
+    positions, diameters, box, offset = case
+    start, index = neighbour_list(positions, diameters, box, offset, SKIN)
+    pairs = listed_pairs(start, index)
+    assert len(pairs) == len(set(pairs)), "a pair is listed twice"
+    assert all(i < j for i, j in pairs)
+    assert set(pairs) == reference.pairs_within(positions, diameters, box, offset, SKIN)
+    brute_start, brute_index = neighbour_list(positions, diameters, box, offset, SKIN, brute_force=True)
+    assert set(listed_pairs(brute_start, brute_index)) == set(pairs)
+
+
+def dense_shear(rate=0.05, n=150, phi=0.66, seed=3):
+    model = ContactModel.preset("linear")
+    system = bidisperse_system(n, phi, seed)
+    relax_overlaps(system, model, dt=0.002, skin=SKIN)
+    rng = np.random.default_rng(seed)
+    velocities = 0.05 * rng.standard_normal(system.positions.shape)
+    velocities -= velocities.mean(axis=0)
+    return ShearSimulation(system, model, rate, dt=0.002, skin=SKIN, velocities=velocities), model
+
+
+def test_list_stays_complete_and_forces_match_reference_during_shear():
+    """At random times of a fast shear the list still holds every contact and the forces are exact.
+
+    This checks the image offset and the velocity jump gamma * Lz across the sheared boundary: a sign
+    error in either changes the dashpot force of every pair straddling it by zeta * gamma * Lz.
+    """
+    simulation, model = dense_shear()
+    rng = np.random.default_rng(7)
+    system = simulation.system
+    for _ in range(6):
+        simulation.advance(int(rng.integers(50, 400)))
+        offset = simulation.shear_offset
+        contacts = reference.pairs_within(system.positions, system.diameters, system.box, offset, 0.0)
+        listed = set(listed_pairs(simulation._start, simulation._index))
+        assert contacts <= listed
+        expected = reference.contact_forces(
+            system.positions, simulation.peculiar_velocities, system.diameters, system.box, offset,
+            simulation.shear_rate, model.stiffness, model.exponent, model.damping,
+        )
+        computed = simulation.force_on_current_state()
+        # same formula, different summation order: rounding only
+        np.testing.assert_allclose(computed, expected, rtol=0, atol=1e-11 * np.abs(expected).max())
+    assert abs(simulation.shear_offset) > 0.0

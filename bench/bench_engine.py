@@ -37,7 +37,7 @@ def prepared_state(n: int, seed: int, pre_strain: float) -> ShearSimulation:
     system = bidisperse_system(n, PHI, seed)
     relax_overlaps(system, model, DT, SKIN)
     simulation = ShearSimulation(system, model, RATE, DT, SKIN)
-    simulation.advance(int(round(pre_strain / (RATE * DT))))
+    simulation.advance(round(pre_strain / (RATE * DT)))
     return simulation
 
 
@@ -90,7 +90,7 @@ def time_lammps(simulation: ShearSimulation, steps: int) -> tuple[float, float] 
             "units lj", "atom_style sphere", "dimension 3", "boundary p p p", "comm_modify vel yes",
             f"read_data {data}",
             "pair_style granular",
-            f"pair_coeff * * hooke 100.0 1.0 damping velocity tangential linear_nohistory 0.0 0.0",
+            "pair_coeff * * hooke 100.0 1.0 damping velocity tangential linear_nohistory 0.0 0.0",
             f"neighbor {SKIN} bin", "neigh_modify every 1 delay 0 check yes",
             f"timestep {DT}",
             f"fix shear all deform 1 yz erate {RATE} remap v flip yes",

@@ -152,7 +152,7 @@ class RunConfig(BaseModel):
         return self.skin if self.skin is not None else 0.1 * self.diameters[0]
 
     def steps_for_strain(self, strain: float) -> int:
-        return int(math.ceil(strain / (self.rate * self.time_step) - 1e-9))
+        return math.ceil(strain / (self.rate * self.time_step) - 1e-9)
 
     @property
     def production_steps(self) -> int:

@@ -69,7 +69,7 @@ def bidisperse_system(
     large mass is 1. The box has the shape ``box_aspect`` and the volume that gives exactly ``phi``.
     Deterministic for a given ``seed`` (numpy's PCG64).
     """
-    n_large = int(round(large_fraction * n))
+    n_large = round(large_fraction * n)
     particle_diameters = np.full(n, diameters[1])
     particle_diameters[:n_large] = diameters[0]
     masses = (particle_diameters / diameters[0]) ** 3
@@ -193,7 +193,7 @@ class ShearSimulation:
     def _evaluate(
         self, forces: FloatArray, virial: FloatArray, switching_window: bool
     ) -> tuple[float, float, int, float]:
-        return _contacts.contact_forces(  # type: ignore[no-any-return]
+        return _contacts.contact_forces(
             self.system.positions, self.peculiar_velocities, self.system.diameters, self.system.box,
             self.shear_offset, self.shear_rate, self._start, self._index, self.model.stiffness,
             self.model.exponent, self.model.exponent_code, self.model.damping,

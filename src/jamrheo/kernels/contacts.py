@@ -72,6 +72,7 @@ def contact_forces(
     """
     n = positions.shape[0]
     box_x, box_y, box_z = box[0], box[1], box[2]
+    inverse_x, inverse_y, inverse_z = 1.0 / box_x, 1.0 / box_y, 1.0 / box_z
     forces[:, :] = 0.0
     v_xx = v_yy = v_zz = v_xy = v_xz = v_yz = 0.0
     energy = 0.0
@@ -100,7 +101,8 @@ def contact_forces(
         for slot in range(neighbour_start[i], neighbour_start[i + 1]):
             j = neighbour_index[slot]
             dx, dy, dz, _ = minimum_image(
-                xi - positions[j, 0], yi - positions[j, 1], zi - positions[j, 2], box_x, box_y, box_z, shear_offset
+                xi - positions[j, 0], yi - positions[j, 1], zi - positions[j, 2],
+                box_x, box_y, box_z, shear_offset, inverse_x, inverse_y, inverse_z,
             )
             contact = radius_i + 0.5 * diameters[j]
             r2 = dx * dx + dy * dy + dz * dz

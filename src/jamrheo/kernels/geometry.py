@@ -5,18 +5,19 @@ from numba import njit
 
 
 @njit(cache=True, inline="always")
-def minimum_image(dx, dy, dz, box_x, box_y, box_z, shear_offset):
+def minimum_image(dx, dy, dz, box_x, box_y, box_z, shear_offset, inverse_x, inverse_y, inverse_z):
     """Minimum-image separation under Lees–Edwards boundaries.
 
     Returns ``(dx, dy, dz, image_z)``; ``image_z`` is the number of box heights subtracted from ``dz``.
+    ``inverse_*`` are 1 / box lengths (multiplying is cheaper than dividing in the pair loop).
     The image in the layer above (z + Lz) is displaced by ``+shear_offset`` along y, so crossing
     ``image_z`` layers shifts y by ``image_z * shear_offset`` before the plain y wrap.
     """
-    image_z = np.floor(dz / box_z + 0.5)
+    image_z = np.floor(dz * inverse_z + 0.5)
     dz -= image_z * box_z
     dy -= image_z * shear_offset
-    dy -= np.floor(dy / box_y + 0.5) * box_y
-    dx -= np.floor(dx / box_x + 0.5) * box_x
+    dy -= np.floor(dy * inverse_y + 0.5) * box_y
+    dx -= np.floor(dx * inverse_x + 0.5) * box_x
     return dx, dy, dz, image_z
 
 

@@ -33,6 +33,9 @@ def _within_list_range(positions, diameters, box, shear_offset, skin, i, j):
         box[1],
         box[2],
         shear_offset,
+        1.0 / box[0],
+        1.0 / box[1],
+        1.0 / box[2],
     )
     reach = 0.5 * (diameters[i] + diameters[j]) + skin
     return dx * dx + dy * dy + dz * dz < reach * reach

@@ -100,6 +100,7 @@ def advance(
     """
     n = positions.shape[0]
     box_x, box_y, box_z = box[0], box[1], box[2]
+    inverse_x, inverse_y, inverse_z = 1.0 / box_x, 1.0 / box_y, 1.0 / box_z
     volume = box_x * box_y * box_z
     half_dt = 0.5 * dt
     inverse_masses = 1.0 / masses
@@ -129,12 +130,12 @@ def advance(
             displacement[i, 0] += dt * cx
             displacement[i, 1] += dt * (cy - affine_mid * cz)
             displacement[i, 2] += dt * cz
-            image_z = np.floor(z / box_z + 0.5)
+            image_z = np.floor(z * inverse_z + 0.5)
             if image_z != 0.0:
                 z -= image_z * box_z
                 y -= image_z * offset
-            positions[i, 0] = wrap_centred(x, box_x)
-            positions[i, 1] = wrap_centred(y, box_y)
+            positions[i, 0] = x - np.floor(x * inverse_x + 0.5) * box_x
+            positions[i, 1] = y - np.floor(y * inverse_y + 0.5) * box_y
             positions[i, 2] = z
             # S(dt/2); the final K(dt/2) follows the force call
             cy -= shear_rate * half_dt * cz

@@ -228,7 +228,7 @@ class ShearSimulation:
         start, index, strain_at_build, rebuilds, n_samples, steps_done, status = _sllod.advance(
             self.system.positions, self.peculiar_velocities, self.forces, self.system.masses,
             self.system.diameters, self.system.box, self.shear_rate, self.dt, self.step, n_steps,
-            max(sample_every, 1) if sample_every > 0 else n_steps + self.step + 1, samples,
+            sample_every if sample_every > 0 else n_steps + self.step + 1, samples,
             self._start, self._index, self._displacement, self._strain_at_build, self.skin,
             self.model.stiffness, self.model.exponent, self.model.exponent_code, self.model.damping,
         )

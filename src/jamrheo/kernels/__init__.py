@@ -9,4 +9,4 @@ of the periodic image above (z + Lz) relative to the primary cell, in [-Ly/2, Ly
 # Status bit flags returned by the integrators (combine with |).
 STATUS_OK = 0
 STATUS_NONFINITE = 1  # a position or velocity became NaN/inf
-STATUS_LIST_OVERFLOW = 2  # reserved: the neighbour search could not place a particle in a cell
+STATUS_LIST_OVERFLOW = 2  # the neighbour search met non-finite positions and built no list

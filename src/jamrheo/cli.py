@@ -46,7 +46,19 @@ def build_parser() -> argparse.ArgumentParser:
         run.add_argument(flag, dest=destination, type=kind, default=None, help=help_text)
     run.add_argument("--out", type=Path, default=Path("jamrheo-run"), help="output directory (default ./jamrheo-run)")
     run.add_argument("--overwrite", action="store_true", help="replace the results already in --out")
+    run.add_argument("--checkpoint-seconds", type=float, default=600.0,
+                     help="wall time between checkpoints in --out (default 600); a rerun resumes from the last")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    sweep = commands.add_parser("sweep", help="run every unfinished state point of a campaign.toml")
+    sweep.add_argument("campaign", type=Path, help="the campaign file (see docs/campaigns.md)")
+    sweep.add_argument("--scheduler", default=None, help="address of a running Dask scheduler, tcp://HOST:PORT")
+    sweep.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
+    sweep.add_argument("--retry-failed", action="store_true", help="also rerun points that failed, from scratch")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    status = commands.add_parser("status", help="done / running / pending / failed points of a campaign.toml")
+    status.add_argument("campaign", type=Path)
     return parser
 
 
@@ -63,8 +75,15 @@ def _run(arguments: argparse.Namespace) -> int:
     if summary_path.exists() and not arguments.overwrite:
         print(f"jamrheo: error: --out: {summary_path} exists; pass --overwrite to replace it", file=sys.stderr)
         return 2
+    if not arguments.checkpoint_seconds > 0:
+        print(f"jamrheo: error: --checkpoint-seconds: must be > 0 (got {arguments.checkpoint_seconds})", file=sys.stderr)
+        return 2
+    if arguments.overwrite:
+        (arguments.out / "checkpoint.h5").unlink(missing_ok=True)
     try:
-        summary = run_state_point(config, arguments.out, progress=not arguments.quiet)
+        summary = run_state_point(
+            config, arguments.out, progress=not arguments.quiet, checkpoint_seconds=arguments.checkpoint_seconds
+        )
     except (SimulationError, ValueError) as error:
         print(f"jamrheo: error: {error}", file=sys.stderr)
         return 1
@@ -78,10 +97,55 @@ def _run(arguments: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(arguments: argparse.Namespace) -> int:
+    from jamrheo.campaign import CampaignError, load_campaign, sweep
+
+    if arguments.workers is not None and arguments.workers < 1:
+        print(f"jamrheo: error: --workers: must be >= 1 (got {arguments.workers})", file=sys.stderr)
+        return 2
+    try:
+        campaign = load_campaign(arguments.campaign)
+        report = sweep(campaign, arguments.scheduler, arguments.workers, arguments.retry_failed,
+                       progress=not arguments.quiet)
+    except CampaignError as error:
+        print(f"jamrheo: error: {error}", file=sys.stderr)
+        return 2
+    total = len(campaign.config.state_points())
+    print(f"ran {report.ran} point(s); {report.done}/{total} done; {len(report.failed)} failed now"
+          + (f"; {report.skipped_failed} failed earlier, not retried (--retry-failed)" if report.skipped_failed else "")
+          + f"; results: {report.results}")
+    for line in report.failed:
+        print(f"  failed: {line}")
+    return 1 if report.failed else 0
+
+
+def _status(arguments: argparse.Namespace) -> int:
+    from jamrheo.campaign import CampaignError, load_campaign, point_statuses
+
+    try:
+        statuses = point_statuses(load_campaign(arguments.campaign))
+    except CampaignError as error:
+        print(f"jamrheo: error: {error}", file=sys.stderr)
+        return 2
+    print(f"{'state':<8} {'model':<7} {'phi':>7} {'rate':>9} {'seed':>5}  {'job':<32}  detail")
+    for status in statuses:
+        config = status.config
+        print(f"{status.state:<8} {config.model:<7} {config.phi:>7.4g} {config.rate:>9.3g} {config.seed:>5}  "
+              f"{status.job_id:<32}  {status.detail}")
+    counts = {state: sum(1 for status in statuses if status.state == state)
+              for state in ("done", "running", "pending", "failed")}
+    print("  ".join(f"{state}: {count}" for state, count in counts.items()))
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     arguments = build_parser().parse_args(argv)
     if arguments.command == "run":
         return _run(arguments)
+    if arguments.command == "sweep":
+        return _sweep(arguments)
+    if arguments.command == "status":
+        return _status(arguments)
     raise AssertionError(f"unhandled command {arguments.command}")
 
 

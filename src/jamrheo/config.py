@@ -91,6 +91,8 @@ class RunConfig(BaseModel):
         diameters: the two diameters [d]; large_fraction: number fraction of the first.
         masses follow m = (d / d_large)**3 [M].
         box_aspect: Lx : Ly : Lz (cubic by default).
+        max_overlap: overlap [d] beyond which the run is stopped as blown up (default 0.35, half the
+            small diameter).
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -113,6 +115,7 @@ class RunConfig(BaseModel):
         Annotated[float, Field(gt=0.0, allow_inf_nan=False)], Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
     ] = (1.0, 0.7)
     large_fraction: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = 0.5
+    max_overlap: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] = 0.35
     box_aspect: tuple[
         Annotated[float, Field(gt=0.0, allow_inf_nan=False)],
         Annotated[float, Field(gt=0.0, allow_inf_nan=False)],
@@ -169,12 +172,12 @@ class RunConfig(BaseModel):
         return max(1, self.production_steps // 20000)
 
 
-def format_validation_error(error: ValidationError) -> str:
-    """One line per problem, each naming the parameter (as its CLI flag) and what is allowed."""
+def format_validation_error(error: ValidationError, flags: bool = True) -> str:
+    """All problems on one line, each naming the parameter (as its CLI flag) and what is allowed."""
     parts = []
     for item in error.errors():
         location = ".".join(str(part) for part in item["loc"] if not isinstance(part, int))
-        flag = f"--{location.replace('_', '-')}" if location else "input"
+        flag = (f"--{location.replace('_', '-')}" if flags else location) if location else "input"
         message = item["msg"].removeprefix("Value error, ")
         value: Any = item.get("input")
         parts.append(f"{flag}: {message} (got {value!r})" if location else message)

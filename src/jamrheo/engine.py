@@ -242,6 +242,30 @@ class ShearSimulation:
             )
         return samples[:n_samples]
 
+    def checkpoint_state(self) -> tuple[dict[str, NDArray], dict[str, float | int]]:
+        """Everything needed to continue bit for bit: arrays (copies) and scalars."""
+        arrays = {
+            "positions": self.system.positions.copy(), "velocities": self.peculiar_velocities.copy(),
+            "forces": self.forces.copy(), "displacement": self._displacement.copy(),
+            "neighbour_start": self._start.copy(), "neighbour_index": self._index.copy(),
+        }
+        scalars: dict[str, float | int] = {
+            "step": self.step, "strain_at_build": self._strain_at_build, "n_rebuilds": self.n_rebuilds,
+        }
+        return arrays, scalars
+
+    def restore_state(self, arrays: dict[str, NDArray], scalars: dict[str, float | int]) -> None:
+        """Inverse of ``checkpoint_state``: continue exactly where that state was taken."""
+        self.system.positions[:] = arrays["positions"]
+        self.peculiar_velocities[:] = arrays["velocities"]
+        self.forces[:] = arrays["forces"]
+        self._displacement[:] = arrays["displacement"]
+        self._start = np.ascontiguousarray(arrays["neighbour_start"], dtype=np.int64)
+        self._index = np.ascontiguousarray(arrays["neighbour_index"], dtype=np.int32)
+        self.step = int(scalars["step"])
+        self._strain_at_build = float(scalars["strain_at_build"])
+        self.n_rebuilds = int(scalars["n_rebuilds"])
+
     def observables(self) -> dict[str, float]:
         """Instantaneous stress tensor [force/d^2], energies [M d^2/time^2] and contacts, exact pair law."""
         virial = np.zeros((3, 3))

@@ -1,9 +1,17 @@
-"""One state point, start to finish: placement, FIRE, transient shear, production, averages, files."""
+"""One state point, start to finish: placement, FIRE, transient shear, production, averages, files.
+
+A run that is given an output directory checkpoints there (``checkpoint.h5``, atomically, every
+``checkpoint_seconds`` of wall time) and, started again with the same parameters, continues from the last
+checkpoint. Chunking the run differently does not change a single bit of the trajectory (the kernel state
+between calls is entirely in the checkpointed arrays), so a resumed run ends with the same summary as an
+uninterrupted one, timing fields aside.
+"""
 
 from __future__ import annotations
 
+import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib.metadata import version
 from pathlib import Path
 from typing import Any
@@ -14,11 +22,22 @@ from tqdm import tqdm
 
 from jamrheo import io
 from jamrheo.config import RunConfig
-from jamrheo.engine import SAMPLE_COLUMNS, ShearSimulation, bidisperse_system, relax_overlaps
+from jamrheo.engine import (
+    SAMPLE_COLUMNS,
+    RelaxationResult,
+    ShearSimulation,
+    SimulationError,
+    bidisperse_system,
+    relax_overlaps,
+)
 from jamrheo.statistics import blocking_estimate
 
-#: Steps per compiled call: long enough that Python overhead is negligible, short enough for a live bar.
-CHUNK_STEPS = 5000
+#: Particle-steps per compiled call: about a second of work, so the bar moves and checkpoints are timely.
+CHUNK_PARTICLE_STEPS = 5_000_000
+CHECKPOINT_NAME = "checkpoint.h5"
+CHECKPOINT_FORMAT = 1
+#: Summary fields that measure the machine, not the physics (they differ between identical runs).
+TIMING_FIELDS = frozenset({"wall_seconds", "engine_seconds", "steps_per_second"})
 
 
 @dataclass
@@ -68,17 +87,103 @@ def summarise(series: dict[str, NDArray], config: RunConfig) -> dict[str, Any]:
     return summary
 
 
-def simulate_state_point(config: RunConfig, progress: bool = True) -> StatePointResult:
-    """Run ``config`` in memory, writing nothing."""
-    wall_start = time.perf_counter()
+@dataclass
+class _Progress:
+    """What a run has produced so far; all of it goes into a checkpoint."""
+
+    simulation: ShearSimulation
+    relaxation: RelaxationResult
+    chunks: list[NDArray[np.float64]] = field(default_factory=list)
+    frames: list[dict[str, Any]] = field(default_factory=list)
+    engine_seconds: float = 0.0
+
+
+def _config_json(config: RunConfig) -> str:
+    return json.dumps(config.model_dump(mode="json"), sort_keys=True)
+
+
+def _start(config: RunConfig) -> _Progress:
     model = config.contact_model
-    dt = config.time_step
-    skin = config.skin_length
     system = bidisperse_system(
         config.n, config.phi, config.seed, config.diameters, config.large_fraction, config.box_aspect
     )
-    relaxation = relax_overlaps(system, model, dt, skin)
-    simulation = ShearSimulation(system, model, config.rate, dt, skin)
+    relaxation = relax_overlaps(system, model, config.time_step, config.skin_length)
+    simulation = ShearSimulation(system, model, config.rate, config.time_step, config.skin_length)
+    return _Progress(simulation, relaxation)
+
+
+def save_checkpoint(path: Path, config: RunConfig, progress: _Progress) -> None:
+    """Write the complete run state to ``path`` atomically (HDF5)."""
+    import h5py
+
+    arrays, scalars = progress.simulation.checkpoint_state()
+    samples = np.concatenate(progress.chunks) if progress.chunks else np.zeros((0, len(SAMPLE_COLUMNS)))
+    with io.atomic_path(path) as temporary, h5py.File(temporary, "w") as handle:
+        handle.attrs["format"] = CHECKPOINT_FORMAT
+        handle.attrs["config"] = _config_json(config)
+        handle.attrs["engine_seconds"] = progress.engine_seconds
+        handle.attrs["relaxation"] = json.dumps(vars(progress.relaxation))
+        for key, value in scalars.items():
+            handle.attrs[key] = value
+        for key, value in arrays.items():
+            handle.create_dataset(f"state/{key}", data=value)
+        handle.create_dataset("samples", data=samples)
+        for k, frame in enumerate(progress.frames):
+            group = handle.create_group(f"frames/{k:06d}")
+            for key, value in frame.items():
+                if isinstance(value, np.ndarray):
+                    group.create_dataset(key, data=value)
+                else:
+                    group.attrs[key] = value
+
+
+def load_checkpoint(path: Path, config: RunConfig) -> _Progress:
+    """Rebuild the run state saved by ``save_checkpoint``; refuse a checkpoint of other parameters."""
+    import h5py
+
+    with h5py.File(path, "r") as handle:
+        if int(handle.attrs["format"]) != CHECKPOINT_FORMAT or handle.attrs["config"] != _config_json(config):
+            raise ValueError(f"--out: {path} belongs to a run with other parameters; pass --overwrite to discard it")
+        arrays = {key: np.asarray(value) for key, value in handle["state"].items()}
+        scalars = {key: handle.attrs[key] for key in ("step", "strain_at_build", "n_rebuilds")}
+        samples = np.asarray(handle["samples"])
+        frames = []
+        for name in sorted(handle.get("frames", {})):
+            group = handle["frames"][name]
+            frame: dict[str, Any] = {key: np.asarray(value) for key, value in group.items()}
+            frame.update({key: value.item() if hasattr(value, "item") else value for key, value in group.attrs.items()})
+            frames.append(frame)
+        relaxation = RelaxationResult(**json.loads(handle.attrs["relaxation"]))
+        engine_seconds = float(handle.attrs["engine_seconds"])
+    model = config.contact_model
+    system = bidisperse_system(
+        config.n, config.phi, config.seed, config.diameters, config.large_fraction, config.box_aspect
+    )
+    simulation = ShearSimulation(system, model, config.rate, config.time_step, config.skin_length)
+    simulation.restore_state(arrays, scalars)
+    chunks = [samples] if samples.size else []
+    return _Progress(simulation, relaxation, chunks, frames, engine_seconds)
+
+
+def simulate_state_point(
+    config: RunConfig,
+    progress: bool = True,
+    checkpoint: Path | None = None,
+    checkpoint_seconds: float = 600.0,
+) -> StatePointResult:
+    """Run ``config`` in memory; with ``checkpoint``, save there every ``checkpoint_seconds`` and resume from it.
+
+    Raises ``SimulationError`` when the run blows up (non-finite numbers, or an overlap above
+    ``config.max_overlap``).
+    """
+    wall_start = time.perf_counter()
+    if checkpoint is not None and checkpoint.exists():
+        state = load_checkpoint(checkpoint, config)
+    else:
+        state = _start(config)
+    simulation = state.simulation
+    system = simulation.system
+    dt = config.time_step
 
     transient_steps = config.transient_steps
     production_steps = config.production_steps
@@ -87,27 +192,36 @@ def simulate_state_point(config: RunConfig, progress: bool = True) -> StatePoint
     snapshot_steps = [
         transient_steps + round((k + 1) * production_steps / config.snapshots) for k in range(config.snapshots)
     ]
-    stops = sorted(set(range(CHUNK_STEPS, total_steps, CHUNK_STEPS)) | set(snapshot_steps) | {total_steps})
-    stops = [stop for stop in stops if 0 < stop <= total_steps]
+    chunk = max(10, min(5000, CHUNK_PARTICLE_STEPS // config.n))
+    stops = sorted(set(range(chunk, total_steps, chunk)) | set(snapshot_steps) | {total_steps})
+    stops = [stop for stop in stops if simulation.step < stop <= total_steps]
 
-    chunks = []
-    frames: list[dict[str, Any]] = []
-    engine_seconds = 0.0
-    with tqdm(total=total_steps, unit="step", disable=not progress, desc=f"phi={config.phi} rate={config.rate:g}",
-              mininterval=1.0, smoothing=0.1) as bar:
+    last_checkpoint = time.monotonic()
+    with tqdm(total=total_steps, initial=simulation.step, unit="step", disable=not progress,
+              desc=f"phi={config.phi} rate={config.rate:g}", mininterval=1.0, smoothing=0.1) as bar:
         for stop in stops:
             n_steps = stop - simulation.step
             tic = time.perf_counter()
-            chunks.append(simulation.advance(n_steps, sample_every))
-            engine_seconds += time.perf_counter() - tic
+            new_samples = simulation.advance(n_steps, sample_every)
+            state.engine_seconds += time.perf_counter() - tic
+            state.chunks.append(new_samples)
             bar.update(n_steps)
+            if new_samples.size and new_samples[:, SAMPLE_COLUMNS.index("max_overlap")].max() > config.max_overlap:
+                raise SimulationError(
+                    f"overlap {new_samples[:, SAMPLE_COLUMNS.index('max_overlap')].max():.3g} d exceeds the safe "
+                    f"limit {config.max_overlap} d at strain {simulation.strain:.4g}: reduce --dt or --rate"
+                )
             if stop in snapshot_steps:
-                frames.append({
+                state.frames.append({
                     "step": simulation.step, "positions": system.positions.copy(),
                     "lab_velocities": simulation.lab_velocities, "box": system.box.copy(),
                     "shear_offset": simulation.shear_offset, "strain": simulation.strain,
                 })
-    samples = np.concatenate(chunks) if chunks else np.zeros((0, len(SAMPLE_COLUMNS)))
+            if checkpoint is not None and time.monotonic() - last_checkpoint >= checkpoint_seconds and stop < total_steps:
+                save_checkpoint(checkpoint, config, state)
+                last_checkpoint = time.monotonic()
+
+    samples = np.concatenate(state.chunks) if state.chunks else np.zeros((0, len(SAMPLE_COLUMNS)))
     series = derived_series(samples, config.n, system.volume, config.rate)
     series["time"] = series["step"] * dt
     series["strain"] = series["step"] * dt * config.rate
@@ -117,12 +231,13 @@ def simulate_state_point(config: RunConfig, progress: bool = True) -> StatePoint
             f"--strain: the production run gives {np.count_nonzero(production)} samples; "
             "increase --strain or decrease --sample-every"
         )
+    model = config.contact_model
     summary = summarise({name: values[production] for name, values in series.items()}, config)
     summary.update({
         "inputs": config.model_dump(mode="json"),
         "model": model.model_dump(mode="json"),
         "dt": dt,
-        "skin": skin,
+        "skin": config.skin_length,
         "box": system.box.tolist(),
         "volume": system.volume,
         "rate": config.rate,
@@ -134,23 +249,28 @@ def simulate_state_point(config: RunConfig, progress: bool = True) -> StatePoint
         "sample_every": sample_every,
         "n_samples": int(np.count_nonzero(production)),
         "neighbour_rebuilds": simulation.n_rebuilds,
-        "fire_iterations": relaxation.iterations,
-        "fire_converged": relaxation.converged,
+        "fire_iterations": state.relaxation.iterations,
+        "fire_converged": state.relaxation.converged,
         "wall_seconds": time.perf_counter() - wall_start,
-        "engine_seconds": engine_seconds,
-        "steps_per_second": simulation.step / engine_seconds if engine_seconds > 0 else float("nan"),
+        "engine_seconds": state.engine_seconds,
+        "steps_per_second": simulation.step / state.engine_seconds if state.engine_seconds > 0 else float("nan"),
         "jamrheo_version": version("jamrheo"),
     })
-    return StatePointResult(summary, series, system.diameters.copy(), system.masses.copy(), frames)
+    return StatePointResult(summary, series, system.diameters.copy(), system.masses.copy(), state.frames)
 
 
-def run_state_point(config: RunConfig, out_dir: Path | str, progress: bool = True) -> dict[str, Any]:
+def run_state_point(
+    config: RunConfig, out_dir: Path | str, progress: bool = True, checkpoint_seconds: float = 600.0
+) -> dict[str, Any]:
     """Run ``config`` and write ``summary.json``, ``timeseries.h5`` (and ``trajectory.gsd``) to ``out_dir``.
 
-    Nothing is written until the run has finished; each file appears atomically.
+    Resumable: ``out_dir/checkpoint.h5`` is written every ``checkpoint_seconds`` and picked up by the
+    next call with the same parameters; it is removed once the results are written. Each result file
+    appears atomically, ``summary.json`` last, so its presence means the point is complete.
     """
     out = Path(out_dir)
-    result = simulate_state_point(config, progress=progress)
+    checkpoint = out / CHECKPOINT_NAME
+    result = simulate_state_point(config, progress, checkpoint, checkpoint_seconds)
     io.write_timeseries(
         out / "timeseries.h5", result.timeseries,
         {"production_first_step": result.summary["transient_steps"] + 1, "config": result.summary["inputs"],
@@ -159,5 +279,5 @@ def run_state_point(config: RunConfig, out_dir: Path | str, progress: bool = Tru
     if result.frames:
         io.write_gsd(out / "trajectory.gsd", result.frames, result.diameters, result.masses)
     io.write_json(out / "summary.json", result.summary)
+    checkpoint.unlink(missing_ok=True)
     return result.summary
-

@@ -1,0 +1,433 @@
+"""Campaigns: sweeps over model x phi x gamma x seed, stored in a signac workspace, run with Dask.
+
+A campaign is a TOML file (see ``docs/campaigns.md``). Every state point is one signac job whose state
+point is the full ``RunConfig``; its directory holds ``checkpoint.h5`` while it runs, then
+``timeseries.h5`` and ``summary.json`` (present = done), or ``failure.json`` (failed, with the reason).
+A point being run holds an exclusive ``flock`` on ``.running.lock`` in its directory (the lock dies
+with the process, so a killed run never looks as if it were still running); the sweep itself holds
+``.sweep.lock`` in the workspace root, so two sweeps never run the same campaign at once.
+"""
+
+from __future__ import annotations
+
+import csv
+import fcntl
+import json
+import math
+import os
+import socket
+import time
+import tomllib
+import traceback
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from jamrheo import io
+from jamrheo.config import PHI_MAX, RunConfig, format_validation_error
+
+PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+SUMMARY = "summary.json"
+FAILURE = "failure.json"
+RUNNING_LOCK = ".running.lock"
+SWEEP_LOCK = ".sweep.lock"
+RESULTS_CSV = "results.csv"
+RESULTS_PARQUET = "results.parquet"
+
+
+class CampaignError(RuntimeError):
+    """A campaign cannot be loaded or run; the message says what to change."""
+
+
+class RateRange(BaseModel):
+    """Log-spaced shear rates from ``min`` to ``max`` (both included), ``per_decade`` per factor 10."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    min: PositiveFloat
+    max: PositiveFloat
+    per_decade: Annotated[int, Field(ge=1, le=100)] = 4
+
+    @model_validator(mode="after")
+    def _ordered(self) -> RateRange:
+        if self.max < self.min:
+            raise ValueError(f"max ({self.max}) must be >= min ({self.min})")
+        return self
+
+    def values(self) -> list[float]:
+        decades = math.log10(self.max / self.min)
+        count = max(1, round(decades * self.per_decade)) + 1 if decades > 0 else 1
+        return [float(f"{self.min * 10 ** (k / self.per_decade):.6g}") for k in range(count)]
+
+
+class CampaignConfig(BaseModel):
+    """The contents of ``campaign.toml``.
+
+    ``strain`` and ``transient`` are either one number for all rates or a table from the lower edge of a
+    rate range to the strain used from that rate up (``{"1e-5" = 2, "1e-3" = 5}``: 2 for 1e-5 <= gamma <
+    1e-3, 5 above). ``dt`` maps a model name to a time step overriding the default.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = "campaign"
+    workspace: str = "workspace"
+    models: Annotated[list[Literal["linear", "hertz"]], Field(min_length=1)]
+    phi: Annotated[list[Annotated[float, Field(gt=0.0, lt=PHI_MAX, allow_inf_nan=False)]], Field(min_length=1)]
+    rates: Annotated[list[PositiveFloat], Field(min_length=1)] | RateRange
+    seeds: Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1)] = [1]
+    n: Annotated[int, Field(ge=2)] = 1000
+    strain: PositiveFloat | dict[str, PositiveFloat] = 5.0
+    transient: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] | dict[str, PositiveFloat] = 1.0
+    dt: dict[Literal["linear", "hertz"], PositiveFloat] = {}
+    skin: PositiveFloat | None = None
+    snapshots: Annotated[int, Field(ge=0)] = 0
+    checkpoint_seconds: PositiveFloat = 600.0
+
+    @model_validator(mode="after")
+    def _schedules_cover_rates(self) -> CampaignConfig:
+        for field_name in ("strain", "transient"):
+            schedule = getattr(self, field_name)
+            if isinstance(schedule, dict):
+                edges = _schedule_edges(field_name, schedule)
+                lowest = min(edges)
+                uncovered = [rate for rate in self.rate_values() if rate < lowest]
+                if uncovered:
+                    raise ValueError(
+                        f"{field_name}: no entry for rates below {lowest:g} (rates {uncovered}); "
+                        f"add a key <= {min(uncovered):g}"
+                    )
+        return self
+
+    def rate_values(self) -> list[float]:
+        return self.rates.values() if isinstance(self.rates, RateRange) else list(self.rates)
+
+    def _for_rate(self, field_name: str, rate: float) -> float:
+        schedule = getattr(self, field_name)
+        if not isinstance(schedule, dict):
+            return float(schedule)
+        edges = _schedule_edges(field_name, schedule)
+        return edges[max(edge for edge in edges if edge <= rate)]
+
+    def state_points(self) -> list[RunConfig]:
+        points = []
+        for model in self.models:
+            for phi in self.phi:
+                for rate in self.rate_values():
+                    for seed in self.seeds:
+                        points.append(RunConfig(
+                            model=model, phi=phi, rate=rate, seed=seed, n=self.n,
+                            strain=self._for_rate("strain", rate), transient=self._for_rate("transient", rate),
+                            dt=self.dt.get(model), skin=self.skin, snapshots=self.snapshots,
+                        ))
+        return points
+
+
+def _schedule_edges(field_name: str, schedule: dict[str, float]) -> dict[float, float]:
+    edges = {}
+    for key, value in schedule.items():
+        try:
+            edge = float(key)
+        except ValueError:
+            raise ValueError(f"{field_name}: key {key!r} is not a shear rate") from None
+        if not edge > 0:
+            raise ValueError(f"{field_name}: key {key!r} must be a positive shear rate")
+        edges[edge] = value
+    if not edges:
+        raise ValueError(f"{field_name}: the table is empty")
+    return edges
+
+
+@dataclass
+class Campaign:
+    """A loaded campaign: its file, validated contents and signac store."""
+
+    path: Path
+    config: CampaignConfig
+
+    @property
+    def root(self) -> Path:
+        return (self.path.parent / self.config.workspace).resolve()
+
+    def project(self) -> Any:
+        import signac
+
+        self.root.mkdir(parents=True, exist_ok=True)
+        return signac.init_project(str(self.root))
+
+    def jobs(self) -> list[tuple[RunConfig, Any]]:
+        project = self.project()
+        return [(point, project.open_job(point.model_dump(mode="json")).init()) for point in self.config.state_points()]
+
+
+def load_campaign(path: Path | str) -> Campaign:
+    """Read and validate ``campaign.toml``; every bad field is reported by name."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise CampaignError(f"{path}: no such campaign file") from None
+    except tomllib.TOMLDecodeError as error:
+        raise CampaignError(f"{path}: not valid TOML: {error}") from None
+    try:
+        config = CampaignConfig(**raw)
+        config.state_points()
+    except ValidationError as error:
+        raise CampaignError(f"{path}: {format_validation_error(error, flags=False)}") from None
+    return Campaign(path, config)
+
+
+def point_cost(config: RunConfig) -> float:
+    """Particle-steps of a point: (transient + strain) / (gamma dt) * N, what its wall time scales with."""
+    return (config.transient_steps + config.production_steps) * config.n
+
+
+@contextmanager
+def _exclusive_lock(path: Path, payload: dict[str, Any]) -> Iterator[bool]:
+    """Try to take an exclusive flock on ``path``; yield whether it was taken (never blocks)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle: IO[str] = open(path, "a+")
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            yield False
+            return
+        handle.seek(0)
+        handle.truncate()
+        handle.write(json.dumps(payload))
+        handle.flush()
+        try:
+            yield True
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+    finally:
+        handle.close()
+
+
+def lock_is_held(path: Path) -> bool:
+    if not path.exists():
+        return False
+    with _exclusive_lock(path, {"probe": True}) as taken:
+        return not taken
+
+
+@contextmanager
+def sweep_lock(root: Path) -> Iterator[None]:
+    """Hold the campaign's sweep lock, or refuse with a clear message if another sweep holds it."""
+    lock = root / SWEEP_LOCK
+    with _exclusive_lock(lock, {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}) as taken:
+        if not taken:
+            raise CampaignError(f"another sweep is running on this campaign (it holds {lock}); wait for it to finish")
+        yield
+
+
+def execute_point(job_dir: str, config_data: dict[str, Any], checkpoint_seconds: float) -> dict[str, Any]:
+    """Run one state point in ``job_dir`` (the Dask task). Resumes from its checkpoint if there is one.
+
+    Returns ``{"status": "done" | "failed" | "busy", ...}``; a blow-up is recorded in ``failure.json``
+    and returned, never raised, so the other points go on.
+    """
+    from jamrheo.run import run_state_point
+
+    directory = Path(job_dir)
+    config = RunConfig(**config_data)
+    if (directory / SUMMARY).exists():
+        return {"status": "done", "steps": 0, "job": directory.name}
+    info = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}
+    with _exclusive_lock(directory / RUNNING_LOCK, info) as taken:
+        if not taken:
+            return {"status": "busy", "job": directory.name}
+        try:
+            summary = run_state_point(config, directory, progress=False, checkpoint_seconds=checkpoint_seconds)
+        except Exception as error:  # any failure of this point is recorded and kept away from the others
+            reason = f"{type(error).__name__}: {error}"
+            io.write_json(directory / FAILURE, {
+                "reason": reason, "traceback": traceback.format_exc(), "time": time.time(), **info,
+            })
+            return {"status": "failed", "reason": reason, "job": directory.name}
+    return {"status": "done", "steps": summary["steps"], "job": directory.name}
+
+
+@dataclass
+class PointStatus:
+    job_id: str
+    config: RunConfig
+    state: Literal["done", "running", "pending", "failed"]
+    detail: str
+
+
+def point_statuses(campaign: Campaign) -> list[PointStatus]:
+    statuses = []
+    for config, job in campaign.jobs():
+        directory = Path(job.path)
+        if (directory / SUMMARY).exists():
+            state, detail = "done", ""
+        elif lock_is_held(directory / RUNNING_LOCK):
+            state, detail = "running", _running_detail(directory)
+        elif (directory / FAILURE).exists():
+            state = "failed"
+            detail = json.loads((directory / FAILURE).read_text())["reason"]
+        else:
+            state = "pending"
+            detail = "checkpoint at step " + str(_checkpoint_step(directory)) if (directory / "checkpoint.h5").exists() else ""
+        statuses.append(PointStatus(job.id, config, state, detail))  # type: ignore[arg-type]
+    return statuses
+
+
+def _running_detail(directory: Path) -> str:
+    try:
+        info = json.loads((directory / RUNNING_LOCK).read_text())
+        return f"pid {info['pid']} on {info['host']}"
+    except (OSError, ValueError, KeyError):
+        return ""
+
+
+def _checkpoint_step(directory: Path) -> int | str:
+    import h5py
+
+    try:
+        with h5py.File(directory / "checkpoint.h5", "r") as handle:
+            return int(handle.attrs["step"])
+    except (OSError, KeyError):
+        return "?"
+
+
+def _flatten(prefix: str, value: Any, row: dict[str, Any]) -> None:
+    if isinstance(value, dict):
+        for key, inner in value.items():
+            _flatten(f"{prefix}.{key}" if prefix else key, inner, row)
+    elif isinstance(value, list | tuple):
+        row[prefix] = json.dumps(value)
+    else:
+        row[prefix] = value
+
+
+def write_results(campaign: Campaign) -> Path:
+    """``results.csv`` (and ``results.parquet`` with pyarrow): one row per finished point of the campaign.
+
+    Columns are the ``summary.json`` keys, nested ones joined with dots (``inputs.phi``), lists as JSON,
+    plus ``job_id``.
+    """
+    rows = []
+    for config, job in campaign.jobs():
+        summary_path = Path(job.path) / SUMMARY
+        if summary_path.exists():
+            row: dict[str, Any] = {"job_id": job.id}
+            _flatten("", json.loads(summary_path.read_text()), row)
+            rows.append(row)
+    columns = sorted({key for row in rows for key in row} - {"job_id"})
+    target = campaign.root / RESULTS_CSV
+    with io.atomic_path(target) as temporary, open(temporary, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=["job_id", *columns])
+        writer.writeheader()
+        writer.writerows(rows)
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return target
+    with io.atomic_path(campaign.root / RESULTS_PARQUET) as temporary:
+        pq.write_table(pa.Table.from_pylist([{key: row.get(key) for key in ["job_id", *columns]} for row in rows]),
+                       str(temporary))
+    return target
+
+
+@dataclass
+class SweepReport:
+    ran: int
+    done: int
+    failed: list[str]
+    skipped_failed: int
+    results: Path
+
+
+def sweep(
+    campaign: Campaign,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    retry_failed: bool = False,
+    progress: bool = True,
+) -> SweepReport:
+    """Run every point of ``campaign`` that is not finished, longest first, on Dask; write the results table.
+
+    ``scheduler``: address of an existing Dask scheduler (``tcp://host:port``); default: a
+    ``LocalCluster`` of ``workers`` single-threaded processes (default: one per core).
+    """
+    from dask.distributed import Client, LocalCluster, as_completed
+    from tqdm import tqdm
+
+    root = campaign.root
+    with sweep_lock(root):
+        todo = []
+        skipped_failed = 0
+        for config, job in campaign.jobs():
+            directory = Path(job.path)
+            if (directory / SUMMARY).exists():
+                continue
+            if (directory / FAILURE).exists():
+                if not retry_failed:
+                    skipped_failed += 1
+                    continue
+                (directory / FAILURE).unlink()
+                (directory / "checkpoint.h5").unlink(missing_ok=True)
+            todo.append((config, directory))
+        todo.sort(key=lambda item: point_cost(item[0]), reverse=True)
+        failed: list[str] = []
+        if todo:
+            if scheduler is not None:
+                client = Client(scheduler)
+                cluster = None
+            else:
+                cluster = LocalCluster(
+                    n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                    dashboard_address=None, silence_logs=40,
+                )
+                client = Client(cluster)
+            try:
+                failed = _run_points(client, todo, campaign.config.checkpoint_seconds, progress, as_completed, tqdm)
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+        results = write_results(campaign)
+    done = sum(1 for status in point_statuses(campaign) if status.state == "done")
+    return SweepReport(len(todo), done, failed, skipped_failed, results)
+
+
+def _run_points(client: Any, todo: list[tuple[RunConfig, Path]], checkpoint_seconds: float,
+                progress: bool, as_completed: Any, tqdm: Any) -> list[str]:
+    total_cost = sum(point_cost(config) for config, _ in todo)
+    futures = {}
+    for rank, (config, directory) in enumerate(todo):
+        future = client.submit(
+            execute_point, str(directory), config.model_dump(mode="json"), checkpoint_seconds,
+            key=f"jamrheo-point-{directory.name}", pure=False, priority=len(todo) - rank,
+        )
+        futures[future] = config
+    failed = []
+    done_cost = 0.0
+    start = time.monotonic()
+    with tqdm(total=len(todo), unit="point", disable=not progress, desc="sweep") as bar:
+        for future in as_completed(futures):
+            config = futures[future]
+            try:
+                outcome = future.result()
+            except Exception as error:  # the task itself died (e.g. its worker was killed too often)
+                outcome = {"status": "failed", "reason": f"{type(error).__name__}: {error}"}
+            if outcome["status"] != "done":
+                failed.append(f"{config.model} phi={config.phi} rate={config.rate:g} seed={config.seed}: "
+                              f"{outcome.get('reason', outcome['status'])}")
+            done_cost += point_cost(config)
+            elapsed = time.monotonic() - start
+            remaining = (total_cost - done_cost) / (done_cost / elapsed) if done_cost > 0 else float("nan")
+            running = sum(len(keys) for keys in client.processing().values())
+            bar.set_postfix_str(
+                f"running {running}, failed {len(failed)}, ETA {remaining / 60:.1f} min at the measured speed"
+            )
+            bar.update(1)
+    return failed

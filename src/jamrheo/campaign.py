@@ -274,7 +274,8 @@ def point_statuses(campaign: Campaign) -> list[PointStatus]:
             detail = json.loads((directory / FAILURE).read_text())["reason"]
         else:
             state = "pending"
-            detail = "checkpoint at step " + str(_checkpoint_step(directory)) if (directory / "checkpoint.h5").exists() else ""
+            has_checkpoint = (directory / "checkpoint.h5").exists()
+            detail = f"checkpoint at step {_checkpoint_step(directory)}" if has_checkpoint else ""
         statuses.append(PointStatus(job.id, config, state, detail))  # type: ignore[arg-type]
     return statuses
 
@@ -314,7 +315,7 @@ def write_results(campaign: Campaign) -> Path:
     plus ``job_id``.
     """
     rows = []
-    for config, job in campaign.jobs():
+    for _, job in campaign.jobs():
         summary_path = Path(job.path) / SUMMARY
         if summary_path.exists():
             row: dict[str, Any] = {"job_id": job.id}

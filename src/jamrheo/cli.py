@@ -76,7 +76,8 @@ def _run(arguments: argparse.Namespace) -> int:
         print(f"jamrheo: error: --out: {summary_path} exists; pass --overwrite to replace it", file=sys.stderr)
         return 2
     if not arguments.checkpoint_seconds > 0:
-        print(f"jamrheo: error: --checkpoint-seconds: must be > 0 (got {arguments.checkpoint_seconds})", file=sys.stderr)
+        given = arguments.checkpoint_seconds
+        print(f"jamrheo: error: --checkpoint-seconds: must be > 0 (got {given})", file=sys.stderr)
         return 2
     if arguments.overwrite:
         (arguments.out / "checkpoint.h5").unlink(missing_ok=True)

@@ -244,7 +244,7 @@ class ShearSimulation:
 
     def checkpoint_state(self) -> tuple[dict[str, NDArray], dict[str, float | int]]:
         """Everything needed to continue bit for bit: arrays (copies) and scalars."""
-        arrays = {
+        arrays: dict[str, NDArray] = {
             "positions": self.system.positions.copy(), "velocities": self.peculiar_velocities.copy(),
             "forces": self.forces.copy(), "displacement": self._displacement.copy(),
             "neighbour_start": self._start.copy(), "neighbour_index": self._index.copy(),

@@ -123,10 +123,10 @@ def save_checkpoint(path: Path, config: RunConfig, progress: _Progress) -> None:
         handle.attrs["config"] = _config_json(config)
         handle.attrs["engine_seconds"] = progress.engine_seconds
         handle.attrs["relaxation"] = json.dumps(vars(progress.relaxation))
-        for key, value in scalars.items():
-            handle.attrs[key] = value
-        for key, value in arrays.items():
-            handle.create_dataset(f"state/{key}", data=value)
+        for key, scalar in scalars.items():
+            handle.attrs[key] = scalar
+        for key, array in arrays.items():
+            handle.create_dataset(f"state/{key}", data=array)
         handle.create_dataset("samples", data=samples)
         for k, frame in enumerate(progress.frames):
             group = handle.create_group(f"frames/{k:06d}")
@@ -145,7 +145,10 @@ def load_checkpoint(path: Path, config: RunConfig) -> _Progress:
         if int(handle.attrs["format"]) != CHECKPOINT_FORMAT or handle.attrs["config"] != _config_json(config):
             raise ValueError(f"--out: {path} belongs to a run with other parameters; pass --overwrite to discard it")
         arrays = {key: np.asarray(value) for key, value in handle["state"].items()}
-        scalars = {key: handle.attrs[key] for key in ("step", "strain_at_build", "n_rebuilds")}
+        scalars: dict[str, float | int] = {
+            "step": int(handle.attrs["step"]), "strain_at_build": float(handle.attrs["strain_at_build"]),
+            "n_rebuilds": int(handle.attrs["n_rebuilds"]),
+        }
         samples = np.asarray(handle["samples"])
         frames = []
         for name in sorted(handle.get("frames", {})):
@@ -217,7 +220,8 @@ def simulate_state_point(
                     "lab_velocities": simulation.lab_velocities, "box": system.box.copy(),
                     "shear_offset": simulation.shear_offset, "strain": simulation.strain,
                 })
-            if checkpoint is not None and time.monotonic() - last_checkpoint >= checkpoint_seconds and stop < total_steps:
+            due = time.monotonic() - last_checkpoint >= checkpoint_seconds
+            if checkpoint is not None and due and stop < total_steps:
                 save_checkpoint(checkpoint, config, state)
                 last_checkpoint = time.monotonic()
 

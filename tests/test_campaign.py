@@ -1,0 +1,253 @@
+"""Campaigns as a user runs them: validation, sweeps, resumption after kill -9, failures, locks, clusters."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from jamrheo.campaign import CampaignConfig, load_campaign, sweep_lock
+from jamrheo.run import TIMING_FIELDS
+
+TINY = """
+models = ["linear"]
+phi = {phi}
+rates = [2e-2]
+n = 60
+strain = 0.3
+transient = 0.1
+"""
+
+# long enough (several seconds) that a kill lands mid-run, with checkpoints every 0.2 s
+RESUMABLE = """
+models = ["linear"]
+phi = [0.62, 0.64]
+rates = [1e-2]
+n = 400
+strain = 3.0
+transient = 0.2
+checkpoint_seconds = 0.2
+"""
+
+
+def jamrheo(*arguments, cwd=None):
+    return subprocess.run([sys.executable, "-m", "jamrheo", *arguments], capture_output=True, text=True,
+                          timeout=600, cwd=cwd)
+
+
+def write_campaign(directory: Path, text: str) -> Path:
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / "campaign.toml"
+    path.write_text(text)
+    return path
+
+
+def summaries(campaign_path: Path) -> dict[str, dict]:
+    campaign = load_campaign(campaign_path)
+    found = {}
+    for _, job in campaign.jobs():
+        summary = Path(job.path) / "summary.json"
+        if summary.exists():
+            found[job.id] = json.loads(summary.read_text())
+    return found
+
+
+def physics(summary: dict) -> dict:
+    return {key: value for key, value in summary.items() if key not in TIMING_FIELDS}
+
+
+def test_every_bad_field_is_reported_by_name_and_nothing_runs(tmp_path):
+    path = write_campaign(tmp_path, """
+models = ["linear", "lj"]
+phi = [0.6, 0.8]
+rates = [-1e-3]
+n = 1
+colour = "blue"
+""")
+    result = jamrheo("sweep", str(path))
+    assert result.returncode == 2
+    message = result.stderr
+    for name in ("models", "phi", "rates", "n", "colour"):
+        assert name in message, message
+    assert len(message.strip().splitlines()) == 1
+    assert not (tmp_path / "workspace").exists()
+
+
+def test_rate_ranges_and_strain_per_decade():
+    config = CampaignConfig(models=["hertz"], phi=[0.6], rates={"min": 1e-4, "max": 1e-2, "per_decade": 2},
+                            strain={"1e-4": 2.0, "1e-3": 5.0}, transient=0.5)
+    assert config.rate_values() == pytest.approx([1e-4, 3.16228e-4, 1e-3, 3.16228e-3, 1e-2], rel=1e-5)
+    strains = [point.strain for point in config.state_points()]
+    assert strains == [2.0, 2.0, 5.0, 5.0, 5.0]
+    with pytest.raises(ValueError, match="strain: no entry for rates below"):
+        CampaignConfig(models=["linear"], phi=[0.6], rates=[1e-5, 1e-3], strain={"1e-4": 2.0})
+
+
+def test_sweep_writes_results_skips_finished_points_and_runs_only_new_ones(tmp_path):
+    path = write_campaign(tmp_path, TINY.format(phi="[0.6, 0.62]"))
+    first = jamrheo("sweep", str(path), "--workers", "2", "--quiet")
+    assert first.returncode == 0, first.stderr
+    assert "ran 2 point(s); 2/2 done" in first.stdout
+    results = (tmp_path / "workspace" / "results.csv").read_text().splitlines()
+    header = results[0].split(",")
+    assert len(results) == 3
+    for column in ("job_id", "shear_stress", "shear_stress_err", "pressure_zz", "temperature", "inputs.phi"):
+        assert column in header
+    pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+
+    assert pq.read_table(tmp_path / "workspace" / "results.parquet").num_rows == 2
+
+    before = {job: summary["wall_seconds"] for job, summary in summaries(path).items()}
+    again = jamrheo("sweep", str(path), "--quiet")
+    assert again.returncode == 0 and "ran 0 point(s)" in again.stdout
+
+    write_campaign(tmp_path, TINY.format(phi="[0.6, 0.62, 0.64]"))
+    extended = jamrheo("sweep", str(path), "--workers", "1", "--quiet")
+    assert extended.returncode == 0 and "ran 1 point(s); 3/3 done" in extended.stdout
+    after = summaries(path)
+    assert all(after[job]["wall_seconds"] == wall for job, wall in before.items())  # not recomputed
+
+    status = jamrheo("status", str(path))
+    assert "done: 3  running: 0  pending: 0  failed: 0" in status.stdout
+    # the store is a signac project that signac's own tools can query
+    import signac
+
+    project = signac.get_project(str(tmp_path / "workspace"))
+    assert len(project.find_jobs({"phi": 0.64})) == 1
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    path = write_campaign(tmp_path_factory.mktemp("reference"), RESUMABLE)
+    result = jamrheo("sweep", str(path), "--workers", "2", "--quiet")
+    assert result.returncode == 0, result.stderr
+    return path
+
+
+def wait_for(predicate, timeout=180.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        found = predicate()
+        if found:
+            return found
+        time.sleep(0.05)
+    raise AssertionError("timed out waiting")
+
+
+def assert_same_as_reference(path, reference):
+    got, expected = summaries(path), summaries(reference)
+    assert got.keys() == expected.keys() and len(got) == 2
+    for job in got:
+        assert physics(got[job]) == physics(expected[job])  # bit for bit
+        with h5py.File(load_campaign(path).root / "workspace" / job / "timeseries.h5") as a, \
+                h5py.File(load_campaign(reference).root / "workspace" / job / "timeseries.h5") as b:
+            steps = np.asarray(a["step"])
+            assert np.all(np.diff(steps) > 0)  # nothing duplicated or lost
+            for name in b:
+                np.testing.assert_array_equal(a[name], b[name])
+
+
+def test_kill_9_of_the_whole_sweep_then_resume_is_bit_for_bit(tmp_path, uninterrupted):
+    path = write_campaign(tmp_path, RESUMABLE)
+    workspace = tmp_path / "workspace" / "workspace"
+    process = subprocess.Popen([sys.executable, "-m", "jamrheo", "sweep", str(path), "--workers", "2", "--quiet"],
+                               start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_for(lambda: list(workspace.glob("*/checkpoint.h5")))
+        time.sleep(0.3)
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+    assert len(list(workspace.glob("*/summary.json"))) < 2, "the kill came too late to test anything"
+    status = jamrheo("status", str(path))
+    assert "running: 0" in status.stdout  # locks died with the processes
+    resumed = jamrheo("sweep", str(path), "--workers", "2", "--quiet")
+    assert resumed.returncode == 0, resumed.stderr
+    assert_same_as_reference(path, uninterrupted)
+
+
+def test_kill_9_of_a_worker_resumes_its_point(tmp_path, uninterrupted):
+    path = write_campaign(tmp_path, RESUMABLE)
+    workspace = tmp_path / "workspace" / "workspace"
+    process = subprocess.Popen([sys.executable, "-m", "jamrheo", "sweep", str(path), "--workers", "1", "--quiet"],
+                               start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        checkpoint = wait_for(lambda: list(workspace.glob("*/checkpoint.h5")))[0]
+        lock = json.loads((checkpoint.parent / ".running.lock").read_text())
+        os.kill(lock["pid"], signal.SIGKILL)  # the worker process, not the sweep: the nanny restarts it
+        stdout, stderr = process.communicate(timeout=300)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+    assert process.returncode == 0, stderr
+    assert "2/2 done" in stdout
+    assert_same_as_reference(path, uninterrupted)
+
+
+def test_a_point_that_blows_up_fails_alone_and_is_retried_only_when_asked(tmp_path):
+    both_models = TINY.format(phi="[0.64]").replace('models = ["linear"]', 'models = ["linear", "hertz"]')
+    # dt = 0.05 is ~75 times the Hertz default: the hertz point must blow up, the linear one must not care
+    path = write_campaign(tmp_path, both_models + "\n[dt]\nhertz = 0.05\n")
+    first = jamrheo("sweep", str(path), "--workers", "2", "--quiet")
+    assert first.returncode == 1
+    assert "1 failed now" in first.stdout
+    status = jamrheo("status", str(path)).stdout
+    failed_lines = [line for line in status.splitlines() if line.startswith("failed")]
+    assert len(failed_lines) == 1 and "hertz" in failed_lines[0]
+    assert "SimulationError" in failed_lines[0] and ("overlap" in failed_lines[0] or "non-finite" in failed_lines[0])
+    assert "done: 1" in status
+
+    again = jamrheo("sweep", str(path), "--quiet")
+    assert again.returncode == 0 and "ran 0 point(s)" in again.stdout and "not retried" in again.stdout
+    retried = jamrheo("sweep", str(path), "--retry-failed", "--quiet")
+    assert "ran 1 point(s)" in retried.stdout and retried.returncode == 1
+
+
+def test_a_second_sweep_on_the_same_campaign_is_refused(tmp_path):
+    path = write_campaign(tmp_path, TINY.format(phi="[0.6]"))
+    campaign = load_campaign(path)
+    campaign.root.mkdir(parents=True)
+    with sweep_lock(campaign.root):
+        refused = jamrheo("sweep", str(path), "--quiet")
+    assert refused.returncode == 2 and "another sweep is running" in refused.stderr
+    assert not list(campaign.root.glob("workspace/*/summary.json"))
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+def test_sweep_on_an_existing_dask_cluster(tmp_path):
+    path = write_campaign(tmp_path, TINY.format(phi="[0.6, 0.62]"))
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    scheduler = subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port",
+                                  str(port), "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = subprocess.Popen([sys.executable, "-m", "dask", "worker", address, "--nworkers", "1", "--nthreads", "1",
+                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        def scheduler_listens():
+            with socket.socket() as probe:
+                return probe.connect_ex(("127.0.0.1", port)) == 0
+
+        wait_for(scheduler_listens, timeout=60)
+        result = jamrheo("sweep", str(path), "--scheduler", address, "--quiet")
+        assert result.returncode == 0, result.stderr
+        assert "ran 2 point(s); 2/2 done" in result.stdout
+    finally:
+        for process in (worker, scheduler):
+            process.terminate()
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                process.kill()

@@ -173,12 +173,27 @@ class RunConfig(BaseModel):
 
 
 def format_validation_error(error: ValidationError, flags: bool = True) -> str:
-    """All problems on one line, each naming the parameter (as its CLI flag) and what is allowed."""
-    parts = []
+    """All problems on one line, each naming the parameter (as its CLI flag) and what is allowed.
+
+    The alternatives of a union field (``rates``: a list or a range table) are merged into one entry.
+    """
+    merged: dict[str, list[str]] = {}
+    inputs: dict[str, Any] = {}
     for item in error.errors():
-        location = ".".join(str(part) for part in item["loc"] if not isinstance(part, int))
-        flag = (f"--{location.replace('_', '-')}" if flags else location) if location else "input"
+        # pydantic names union branches like "list[constrained-float]"; they are not parameter names
+        parts = [str(part) for part in item["loc"] if not isinstance(part, int) and "[" not in str(part)]
+        location = ".".join(parts)
         message = item["msg"].removeprefix("Value error, ")
-        value: Any = item.get("input")
-        parts.append(f"{flag}: {message} (got {value!r})" if location else message)
-    return "; ".join(parts)
+        merged.setdefault(location, [])
+        if message not in merged[location]:
+            merged[location].append(message)
+        inputs.setdefault(location, item.get("input"))
+    entries = []
+    for location, messages in merged.items():
+        text = " or ".join(messages)
+        if not location:
+            entries.append(text)
+            continue
+        name = f"--{location.replace('_', '-')}" if flags else location
+        entries.append(f"{name}: {text} (got {inputs[location]!r})")
+    return "; ".join(entries)

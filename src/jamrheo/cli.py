@@ -59,6 +59,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     status = commands.add_parser("status", help="done / running / pending / failed points of a campaign.toml")
     status.add_argument("campaign", type=Path)
+
+    for name, help_text in (("analyze", "fit scaling exponents (exponents.json / .csv) and compare with Table I"),
+                            ("report", "HTML report with flow curves, collapses and the exponent table")):
+        command = commands.add_parser(name, help=help_text)
+        command.add_argument("source", type=Path,
+                             help="campaign.toml (uses WORKSPACE/results.csv) or a results table (.csv / .parquet)")
+        command.add_argument("--out", type=Path, default=None,
+                             help="output directory (default: the workspace, or the table's directory)")
+        command.add_argument("--phi-j", type=float, default=0.646, help="jamming density (default 0.646, as Hatano)")
+        command.add_argument("--fit-phi-j", action="store_true", help="fit phi_J too (starting from --phi-j)")
+        command.add_argument("--bootstrap", type=int, default=100, help="bootstrap resamples for errors (default 100)")
+        command.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
     return parser
 
 
@@ -139,6 +151,43 @@ def _status(arguments: argparse.Namespace) -> int:
     return 0
 
 
+def _analysis_paths(arguments: argparse.Namespace) -> tuple[Path, Path]:
+    from jamrheo.campaign import RESULTS_CSV, load_campaign
+
+    source: Path = arguments.source
+    if source.suffix == ".toml":
+        root = load_campaign(source).root
+        return root / RESULTS_CSV, arguments.out or root
+    return source, arguments.out or source.parent
+
+
+def _analyze(arguments: argparse.Namespace, with_report: bool) -> int:
+    from jamrheo.analysis.analyze import AnalysisOptions, analyze_table, format_table
+    from jamrheo.analysis.collapse import CollapseError
+    from jamrheo.campaign import CampaignError
+
+    if not 0.0 < arguments.phi_j < 0.74:
+        print(f"jamrheo: error: --phi-j: must be in (0, 0.74) (got {arguments.phi_j})", file=sys.stderr)
+        return 2
+    if arguments.bootstrap < 0:
+        print(f"jamrheo: error: --bootstrap: must be >= 0 (got {arguments.bootstrap})", file=sys.stderr)
+        return 2
+    try:
+        table, out = _analysis_paths(arguments)
+        options = AnalysisOptions(arguments.phi_j, arguments.fit_phi_j, arguments.bootstrap, arguments.seed)
+        payload = analyze_table(table, out, options)
+    except (CampaignError, CollapseError) as error:
+        print(f"jamrheo: error: {error}", file=sys.stderr)
+        return 2
+    print(format_table(payload))
+    print(f"-> {out / 'exponents.json'}, {out / 'exponents.csv'}")
+    if with_report:
+        from jamrheo.analysis.report import write_report
+
+        print(f"-> {write_report(table, payload, out)}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     arguments = build_parser().parse_args(argv)
     if arguments.command == "run":
@@ -147,6 +196,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _sweep(arguments)
     if arguments.command == "status":
         return _status(arguments)
+    if arguments.command in ("analyze", "report"):
+        return _analyze(arguments, with_report=arguments.command == "report")
     raise AssertionError(f"unhandled command {arguments.command}")
 
 

@@ -1,0 +1,315 @@
+"""Critical-scaling data collapse with the Houdayer–Hartmann quality measure.
+
+Scaling form (Hatano, Eqs. 3, 5, 7): O(phi, gamma) = |Phi|**a * F_pm(gamma / |Phi|**b), Phi = phi_J - phi,
+with F_+ below jamming (Phi > 0) and F_- above. In Hatano's notation a = y_Phi and b = y_Phi / y_gamma.
+
+Quality measure: J. Houdayer and A. K. Hartmann, Phys. Rev. B 70, 014418 (2004), Eq. (4)–(6). In the
+scaled variables x = log10(gamma) - b log10|Phi|, y = log10(O) - a log10|Phi| (errors dy = dO / (O ln 10)),
+each point is compared with the master curve estimated *from the other densities only*: a weighted
+straight-line fit through the two points of every other curve that bracket its x. With that estimate Y
+and its uncertainty dY,
+
+    S = (1/N_overlap) * sum (y - Y)**2 / (dy**2 + dY**2),
+
+which is ~1 for a collapse consistent with the error bars. Both branches are collapsed with the same
+(a, b, phi_J); a point counts only against curves of its own branch. Exponent errors come from a bootstrap
+over state points (resampled with replacement) combined with Gaussian resampling of each value within its
+error bar.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+
+FloatArray = NDArray[np.float64]
+LN10 = math.log(10.0)
+#: fewest points, as a fraction of all, that must overlap another curve for a quality to count
+MIN_OVERLAP_FRACTION = 0.3
+
+
+class CollapseError(ValueError):
+    """The data cannot be collapsed (too few densities, one branch only, bad values); says why."""
+
+
+@dataclass(frozen=True)
+class ScalingData:
+    """One observable of one model: a value with its error at each (phi, gamma)."""
+
+    phi: FloatArray
+    rate: FloatArray
+    value: FloatArray
+    error: FloatArray
+    observable: str = "observable"
+
+    def __post_init__(self) -> None:
+        arrays = [np.asarray(a, dtype=np.float64) for a in (self.phi, self.rate, self.value, self.error)]
+        if len({a.shape for a in arrays}) != 1 or arrays[0].ndim != 1:
+            raise CollapseError(f"{self.observable}: phi, rate, value and error must be 1-D arrays of one length")
+        for name, array in zip(("phi", "rate", self.observable, f"{self.observable}_err"), arrays, strict=True):
+            bad = np.flatnonzero(~np.isfinite(array))
+            if bad.size:
+                raise CollapseError(f"{name}: NaN or inf in rows {bad.tolist()[:10]}")
+        phi, rate, value, error = arrays
+        for name, array in (("rate", rate), (self.observable, value)):
+            bad = np.flatnonzero(array <= 0)
+            if bad.size:
+                raise CollapseError(f"{name}: must be > 0 for a log-log collapse; rows {bad.tolist()[:10]} are not")
+        bad = np.flatnonzero(error <= 0)
+        if bad.size:
+            raise CollapseError(f"{self.observable}_err: must be > 0 (rows {bad.tolist()[:10]})")
+        object.__setattr__(self, "phi", phi)
+        object.__setattr__(self, "rate", rate)
+        object.__setattr__(self, "value", value)
+        object.__setattr__(self, "error", error)
+
+    def subset(self, keep: NDArray[np.bool_] | NDArray[np.int64]) -> ScalingData:
+        return ScalingData(self.phi[keep], self.rate[keep], self.value[keep], self.error[keep], self.observable)
+
+
+def check_collapsible(data: ScalingData, phi_j: float) -> None:
+    """Raise CollapseError unless both branches have >= 2 densities (each with >= 2 rates)."""
+    distance = phi_j - data.phi
+    for sign, name in ((1.0, "below"), (-1.0, "above")):
+        on_branch = sign * distance > 0
+        densities = np.unique(data.phi[on_branch])
+        usable = [phi for phi in densities if np.count_nonzero(data.phi == phi) >= 2]
+        if len(usable) < 2:
+            raise CollapseError(
+                f"{data.observable}: need >= 2 densities with >= 2 rates each {name} phi_J = {phi_j:g} "
+                f"(have {len(usable)}: {[float(p) for p in usable]}); a collapse of one branch or one density "
+                "determines no exponent"
+            )
+
+
+def _line_fit_at(x: FloatArray, y: FloatArray, dy: FloatArray, at: float) -> tuple[float, float]:
+    w = 1.0 / dy**2
+    k, kx, kxx = w.sum(), (w * x).sum(), (w * x * x).sum()
+    ky, kxy = (w * y).sum(), (w * x * y).sum()
+    determinant = k * kxx - kx * kx
+    if determinant <= 0:  # all bracketing points at one x
+        return float(ky / k), float(1.0 / k)
+    value = ((kxx * ky - kx * kxy) + at * (k * kxy - kx * ky)) / determinant
+    variance = (kxx - 2.0 * at * kx + at * at * k) / determinant
+    return float(value), float(max(variance, 0.0))
+
+
+def _scaled(
+    data: ScalingData, a: float, b: float, phi_j: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    distance = phi_j - data.phi
+    log_distance = np.log10(np.abs(distance))
+    x = np.log10(data.rate) - b * log_distance
+    y = np.log10(data.value) - a * log_distance
+    dy = data.error / (data.value * LN10)
+    return x, y, dy, np.sign(distance)
+
+
+def collapse_quality(data: ScalingData, a: float, b: float, phi_j: float) -> tuple[float, int]:
+    """Houdayer–Hartmann S and the number of points that entered it (inf if too few overlap)."""
+    x, y, dy, branch = _scaled(data, a, b, phi_j)
+    total = 0.0
+    counted = 0
+    usable = branch != 0
+    for sign in (1.0, -1.0):
+        on_branch = branch == sign
+        curves = []
+        for phi in np.unique(data.phi[on_branch]):
+            members = np.flatnonzero(on_branch & (data.phi == phi))
+            order = members[np.argsort(x[members])]
+            curves.append((x[order], y[order], dy[order]))
+        for i, (xi, yi, dyi) in enumerate(curves):
+            for point in range(xi.size):
+                bracket_x: list[float] = []
+                bracket_y: list[float] = []
+                bracket_dy: list[float] = []
+                for j, (xj, yj, dyj) in enumerate(curves):
+                    if j == i or xj.size < 2 or not xj[0] <= xi[point] <= xj[-1]:
+                        continue
+                    upper = min(max(int(np.searchsorted(xj, xi[point])), 1), xj.size - 1)
+                    bracket_x.extend((xj[upper - 1], xj[upper]))
+                    bracket_y.extend((yj[upper - 1], yj[upper]))
+                    bracket_dy.extend((dyj[upper - 1], dyj[upper]))
+                if len(bracket_x) < 2:
+                    continue
+                master, master_variance = _line_fit_at(
+                    np.array(bracket_x), np.array(bracket_y), np.array(bracket_dy), xi[point]
+                )
+                total += (yi[point] - master) ** 2 / (dyi[point] ** 2 + master_variance)
+                counted += 1
+    if counted < max(2, MIN_OVERLAP_FRACTION * np.count_nonzero(usable)):
+        return math.inf, counted
+    return total / counted, counted
+
+
+@dataclass
+class CollapseFit:
+    """Best collapse and its bootstrap errors.
+
+    Attributes:
+        a, b: exponents of O = |Phi|**a F(gamma / |Phi|**b) (a = y_Phi, b = y_Phi / y_gamma).
+        phi_j: jamming density used (fitted when ``phi_j_err`` is not None).
+        quality: Houdayer–Hartmann S at the optimum (~1 for a collapse consistent with the errors).
+        n_points: state points used; n_overlap: points that entered S.
+    """
+
+    observable: str
+    a: float
+    b: float
+    phi_j: float
+    quality: float
+    n_points: int
+    n_overlap: int
+    a_err: float = math.nan
+    b_err: float = math.nan
+    phi_j_err: float | None = None
+    bootstrap: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    @property
+    def y_gamma(self) -> float:
+        """y_gamma = y_Phi / (y_Phi / y_gamma) = a / b: O ~ gamma**(a/b) at phi = phi_J."""
+        return self.a / self.b
+
+    @property
+    def y_gamma_err(self) -> float:
+        if self.bootstrap.size:
+            return float(np.std(self.bootstrap[:, 0] / self.bootstrap[:, 1], ddof=1))
+        return math.nan
+
+    @property
+    def beta(self) -> float:
+        """Olsson–Teitel beta = b - a (gamma / S = |Phi|**beta f(S / |Phi|**Delta), Delta = a)."""
+        return self.b - self.a
+
+    @property
+    def beta_err(self) -> float:
+        if self.bootstrap.size:
+            return float(np.std(self.bootstrap[:, 1] - self.bootstrap[:, 0], ddof=1))
+        return math.nan
+
+
+def _minimise(data: ScalingData, start: tuple[float, float, float], fit_phi_j: bool) -> tuple[FloatArray, float]:
+    def objective(parameters: FloatArray) -> float:
+        a, b = parameters[0], parameters[1]
+        phi_j = parameters[2] if fit_phi_j else start[2]
+        if b <= 0.05 or (fit_phi_j and not data.phi.min() < phi_j < data.phi.max()):
+            return 1e12
+        quality, _ = collapse_quality(data, a, b, phi_j)
+        return quality if math.isfinite(quality) else 1e12
+
+    initial = np.array(start if fit_phi_j else start[:2], dtype=np.float64)
+    steps = np.array([0.3, 0.3, 0.003])[: initial.size]
+    simplex = np.vstack([initial] + [initial + np.diag(steps)[k] for k in range(initial.size)])
+    result = minimize(objective, initial, method="Nelder-Mead",
+                      options={"initial_simplex": simplex, "xatol": 1e-4, "fatol": 1e-6, "maxiter": 2000})
+    parameters = np.append(result.x, start[2]) if not fit_phi_j else result.x
+    return parameters, float(result.fun)
+
+
+def _grid_start(data: ScalingData, phi_j: float) -> tuple[float, float]:
+    best = (math.inf, 1.0, 2.0)
+    for a in np.linspace(0.2, 4.0, 20):
+        for b in np.linspace(0.4, 4.0, 19):
+            quality, _ = collapse_quality(data, a, b, phi_j)
+            if quality < best[0]:
+                best = (quality, float(a), float(b))
+    if not math.isfinite(best[0]):
+        raise CollapseError(f"{data.observable}: no (a, b) makes the densities overlap; cannot collapse")
+    return best[1], best[2]
+
+
+def fit_collapse(
+    data: ScalingData,
+    phi_j: float = 0.646,
+    fit_phi_j: bool = False,
+    bootstrap: int = 100,
+    seed: int = 0,
+    start: tuple[float, float] | None = None,
+) -> CollapseFit:
+    """Fit (a, b) (and phi_J if ``fit_phi_j``) by minimising the Houdayer–Hartmann quality.
+
+    ``bootstrap`` resamples (state points with replacement, values within their errors) give the errors.
+    """
+    check_collapsible(data, phi_j)
+    a0, b0 = start if start is not None else _grid_start(data, phi_j)
+    best, _ = _minimise(data, (a0, b0, phi_j), fit_phi_j)
+    quality, overlap = collapse_quality(data, best[0], best[1], best[2])
+    rng = np.random.default_rng(seed)
+    samples = []
+    for _ in range(bootstrap):
+        chosen = rng.integers(0, data.phi.size, data.phi.size)
+        noisy = data.value[chosen] * 10.0 ** (rng.standard_normal(chosen.size) * data.error[chosen]
+                                               / (data.value[chosen] * LN10))
+        resampled = ScalingData(data.phi[chosen], data.rate[chosen], noisy, data.error[chosen], data.observable)
+        try:
+            check_collapsible(resampled, best[2])
+        except CollapseError:
+            continue
+        parameters, value = _minimise(resampled, (best[0], best[1], best[2]), fit_phi_j)
+        if value < 1e12:
+            samples.append(parameters)
+    draws = np.array(samples) if samples else np.zeros((0, 3))
+    errors = np.std(draws, axis=0, ddof=1) if len(samples) >= 2 else np.full(3, math.nan)
+    return CollapseFit(
+        observable=data.observable, a=float(best[0]), b=float(best[1]), phi_j=float(best[2]),
+        quality=float(quality), n_points=int(data.phi.size), n_overlap=int(overlap),
+        a_err=float(errors[0]), b_err=float(errors[1]),
+        phi_j_err=float(errors[2]) if fit_phi_j else None, bootstrap=draws,
+    )
+
+
+def stability_scan(
+    data: ScalingData,
+    phi_j: float,
+    windows: tuple[float, ...] = (1.0, 0.75, 0.5),
+    rate_cuts: tuple[int, ...] = (0, 1, 2),
+    start: tuple[float, float] | None = None,
+) -> list[dict[str, float]]:
+    """Exponents as the |Phi| window shrinks (fraction of the largest |Phi|) and the largest rates are dropped.
+
+    ``rate_cuts``: how many of the largest distinct rates are removed. Fits without bootstrap; a window
+    that leaves too little data is reported with NaNs.
+    """
+    rows = []
+    distance = np.abs(phi_j - data.phi)
+    rates = np.unique(data.rate)
+    for window in windows:
+        for cut in rate_cuts:
+            rate_max = rates[-1 - cut] if cut < rates.size else -math.inf
+            keep = (distance <= window * distance.max() + 1e-15) & (data.rate <= rate_max)
+            row = {"phi_window": window * float(distance.max()), "rate_max": float(rate_max),
+                   "n_points": int(keep.sum())}
+            try:
+                fit = fit_collapse(data.subset(keep), phi_j, bootstrap=0, start=start)
+                row.update({"a": fit.a, "b": fit.b, "quality": fit.quality})
+            except CollapseError:
+                row.update({"a": math.nan, "b": math.nan, "quality": math.nan})
+            rows.append(row)
+    return rows
+
+
+def bagnold_slope(rate: FloatArray, value: FloatArray, error: FloatArray) -> tuple[float, float]:
+    """Weighted least-squares slope of log O vs log gamma and its standard error (Bagnold: 2 for S).
+
+    The error is scaled up by sqrt(chi^2 / dof) when the points scatter more than their error bars (or
+    curve away from a power law) say.
+    """
+    x = np.log10(rate)
+    y = np.log10(value)
+    dy = error / (value * LN10)
+    if x.size < 2 or np.ptp(x) == 0:
+        raise CollapseError("Bagnold check: need >= 2 distinct rates at the lowest density")
+    w = 1.0 / dy**2
+    k, kx, kxx, ky, kxy = w.sum(), (w * x).sum(), (w * x * x).sum(), (w * y).sum(), (w * x * y).sum()
+    determinant = k * kxx - kx * kx
+    slope = (k * kxy - kx * ky) / determinant
+    intercept = (kxx * ky - kx * kxy) / determinant
+    slope_error = math.sqrt(k / determinant)
+    if x.size > 2:
+        reduced_chi2 = float(np.sum(w * (y - intercept - slope * x) ** 2)) / (x.size - 2)
+        slope_error *= math.sqrt(max(1.0, reduced_chi2))
+    return float(slope), float(slope_error)

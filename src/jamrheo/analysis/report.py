@@ -80,7 +80,8 @@ def write_report(table: Path, exponents: dict[str, Any], out_dir: Path) -> Path:
     )
     bagnold = "".join(
         f"<li>{html.escape(model)}, φ = {check['phi']:g}: d log S / d log γ = "
-        f"{_cell(check['slope'], check['slope_err'])} (Bagnold: 2)</li>" for model, check in exponents["bagnold"].items()
+        f"{_cell(check['slope'], check['slope_err'])} (Bagnold: 2)</li>"
+        for model, check in exponents["bagnold"].items()
     )
     problems = "".join(f"<li>{html.escape(error)}</li>" for error in exponents["errors"])
     metadata = {

@@ -1,0 +1,143 @@
+"""Scaling analysis: recovery of known exponents, quality vs phi_J, degenerate input, analyze and report."""
+
+import base64
+import csv
+import json
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from jamrheo.analysis import CollapseError, ScalingData, bagnold_slope, collapse_quality, fit_collapse
+from synthetic import A_TRUE, B_TRUE, PHI_J, synthetic_data
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def test_fit_recovers_known_exponents_within_its_errors():
+    fit = fit_collapse(synthetic_data(seed=3), phi_j=PHI_J, bootstrap=30, seed=1)
+    # 3 sigma: a single trial; the calibration of the errors over many trials is the slow test below
+    assert abs(fit.a - A_TRUE) < 3 * fit.a_err
+    assert abs(fit.b - B_TRUE) < 3 * fit.b_err
+    assert 0 < fit.a_err < 0.2 and 0 < fit.b_err < 0.3  # errors small enough to mean something
+    assert fit.y_gamma == pytest.approx(fit.a / fit.b)
+    assert fit.beta == pytest.approx(fit.b - fit.a)
+
+
+def test_wrong_phi_j_gives_a_worse_collapse():
+    data = synthetic_data(seed=4)
+    right = fit_collapse(data, phi_j=PHI_J, bootstrap=0)
+    for wrong in (PHI_J - 0.006, PHI_J + 0.006):
+        assert fit_collapse(data, phi_j=wrong, bootstrap=0).quality > 2 * right.quality
+    assert collapse_quality(data, A_TRUE, B_TRUE, PHI_J)[0] < collapse_quality(data, A_TRUE + 0.5, B_TRUE, PHI_J)[0]
+
+
+def test_fitted_phi_j_is_recovered():
+    fit = fit_collapse(synthetic_data(seed=5), phi_j=0.643, fit_phi_j=True, bootstrap=10)
+    assert fit.phi_j_err is not None and fit.phi_j_err > 0
+    assert abs(fit.phi_j - PHI_J) < max(3 * fit.phi_j_err, 5e-4)
+
+
+@pytest.mark.slow
+def test_reported_errors_are_calibrated_over_50_trials():
+    """Over 50 noisy data sets the true exponents fall within 2 sigma >= 90% of the time, and within
+    1 sigma in 50-90% (68% expected; the band allows for the binomial scatter of 50 trials)."""
+    z_a, z_b = [], []
+    for trial in range(50):
+        fit = fit_collapse(synthetic_data(seed=1000 + trial), phi_j=PHI_J, bootstrap=40, seed=trial)
+        z_a.append(abs(fit.a - A_TRUE) / fit.a_err)
+        z_b.append(abs(fit.b - B_TRUE) / fit.b_err)
+    for z in (np.array(z_a), np.array(z_b)):
+        assert np.mean(z < 2) >= 0.9
+        assert 0.5 <= np.mean(z < 1) <= 0.9
+
+
+def test_bagnold_slope_of_a_pure_power_law():
+    rate = np.logspace(-4, -2, 5)
+    slope, error = bagnold_slope(rate, 3.0 * rate**2, 0.01 * 3.0 * rate**2)
+    assert slope == pytest.approx(2.0, abs=1e-9) and error > 0
+
+
+def data_from(phi, rate, value, error=None):
+    value = np.asarray(value, dtype=float)
+    return ScalingData(np.asarray(phi, float), np.asarray(rate, float), value,
+                       np.full(value.shape, 0.01) if error is None else np.asarray(error, float), "shear_stress")
+
+
+@pytest.mark.parametrize(
+    "phi,rate,value,match",
+    [
+        ([0.6, 0.6, 0.6], [1e-3, 1e-2, 1e-1], [1.0, 2.0, 3.0], "need >= 2 densities"),
+        ([0.60, 0.60, 0.62, 0.62], [1e-3, 1e-2] * 2, [1.0, 2.0, 1.5, 2.5], "above phi_J"),
+        ([0.6, 0.7], [1e-3, np.nan], [1.0, 2.0], "rate: NaN"),
+        ([0.6, 0.7], [1e-3, 1e-3], [1.0, -2.0], "must be > 0"),
+    ],
+)
+def test_degenerate_input_is_refused(phi, rate, value, match):
+    with pytest.raises(CollapseError, match=match):
+        fit_collapse(data_from(phi, rate, value), phi_j=0.646, bootstrap=0)
+
+
+def write_synthetic_table(path):
+    columns = {}
+    for model, (a, b) in {"linear": (1.2, 1.9), "hertz": (1.8, 2.4)}.items():
+        for observable, shift in {"shear_stress": 0.0, "pressure_zz": 0.1, "temperature": 1.3}.items():
+            data = synthetic_data(seed=11, a=a + shift, b=b)
+            for i in range(data.phi.size):
+                row = columns.setdefault((model, data.phi[i], data.rate[i]),
+                                         {"model": model, "phi": data.phi[i], "rate": data.rate[i]})
+                row[observable] = data.value[i]
+                row[f"{observable}_err"] = data.error[i]
+    rows = list(columns.values())
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def jamrheo(*arguments):
+    return subprocess.run([sys.executable, "-m", "jamrheo", *arguments], capture_output=True, text=True, timeout=900)
+
+
+def test_analyze_and_report_on_any_results_table(tmp_path):
+    table = tmp_path / "results.csv"
+    write_synthetic_table(table)
+    result = jamrheo("report", str(table), "--bootstrap", "5")
+    assert result.returncode == 0, result.stderr
+    assert "Table I" in result.stdout
+    exponents = json.loads((tmp_path / "exponents.json").read_text())
+    assert {(row["model"], row["observable"]) for row in exponents["exponents"]} == {
+        (model, observable) for model in ("linear", "hertz") for observable in ("shear_stress", "pressure_zz",
+                                                                                 "temperature")}
+    linear_s = next(row for row in exponents["exponents"] if row["model"] == "linear"
+                    and row["observable"] == "shear_stress")
+    assert linear_s["paper_a"] == 1.2 and linear_s["paper_b"] == 1.9
+    with open(tmp_path / "exponents.csv") as handle:
+        header = next(csv.reader(handle))
+    for column in ("observable", "model", "a", "a_err", "b", "b_err", "phi_j", "quality", "n_points"):
+        assert column in header
+
+    page = (tmp_path / "report.html").read_text()
+    embedded = re.findall(r"src='data:image/png;base64,([A-Za-z0-9+/=]+)'", page)
+    assert len(embedded) == 6  # flow curve and collapse of S, P_zz, T
+    for blob in embedded:
+        assert base64.b64decode(blob).startswith(PNG_MAGIC)
+    import matplotlib.image
+
+    for name in ("flow", "collapse"):
+        for observable in ("shear_stress", "pressure_zz", "temperature"):
+            png = tmp_path / "figures" / f"{name}_{observable}.png"
+            assert png.read_bytes().startswith(PNG_MAGIC)
+            assert matplotlib.image.imread(png).shape[0] > 100  # decodes as an image
+            assert (tmp_path / "figures" / f"{name}_{observable}.pdf").read_bytes().startswith(b"%PDF")
+    assert "version of numpy" in page and "Bagnold" in page
+
+
+def test_analyze_refuses_a_table_that_cannot_be_collapsed(tmp_path):
+    table = tmp_path / "results.csv"
+    table.write_text("model,phi,rate,shear_stress,shear_stress_err\nlinear,0.6,0.001,1.0,0.1\n")
+    result = jamrheo("analyze", str(table))
+    assert result.returncode == 2
+    assert "need >= 2 densities" in result.stderr and len(result.stderr.strip().splitlines()) == 1

@@ -71,6 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
         command.add_argument("--fit-phi-j", action="store_true", help="fit phi_J too (starting from --phi-j)")
         command.add_argument("--bootstrap", type=int, default=100, help="bootstrap resamples for errors (default 100)")
         command.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
+        command.add_argument("--resample", choices=("errors", "points"), default="errors",
+                             help="bootstrap: redraw values within their errors (default) or resample state points")
     return parser
 
 
@@ -174,7 +176,8 @@ def _analyze(arguments: argparse.Namespace, with_report: bool) -> int:
         return 2
     try:
         table, out = _analysis_paths(arguments)
-        options = AnalysisOptions(arguments.phi_j, arguments.fit_phi_j, arguments.bootstrap, arguments.seed)
+        options = AnalysisOptions(arguments.phi_j, arguments.fit_phi_j, arguments.bootstrap, arguments.seed,
+                                  resample=arguments.resample)
         payload = analyze_table(table, out, options)
     except (CampaignError, CollapseError) as error:
         print(f"jamrheo: error: {error}", file=sys.stderr)

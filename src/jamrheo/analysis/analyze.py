@@ -36,6 +36,7 @@ class AnalysisOptions:
     bootstrap: int = 100
     seed: int = 0
     stability: bool = True
+    resample: str = "errors"
 
 
 def _row(model: str, fit: CollapseFit) -> dict[str, Any]:
@@ -63,7 +64,8 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
         for observable in OBSERVABLES:
             try:
                 data = scaling_data(rows, model, observable)
-                fit = fit_collapse(data, options.phi_j, options.fit_phi_j, options.bootstrap, options.seed)
+                fit = fit_collapse(data, options.phi_j, options.fit_phi_j, options.bootstrap, options.seed,
+                                   resample=options.resample)
             except CollapseError as error:
                 errors.append(f"{model} {observable}: {error}")
                 continue

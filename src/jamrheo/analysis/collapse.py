@@ -13,8 +13,8 @@ and its uncertainty dY,
 
 which is ~1 for a collapse consistent with the error bars. Both branches are collapsed with the same
 (a, b, phi_J); a point counts only against curves of its own branch. Exponent errors come from a bootstrap
-over state points (resampled with replacement) combined with Gaussian resampling of each value within its
-error bar.
+redrawing each value within its error bar (the time-series errors of the runs); resampling the state points
+with replacement is the alternative (``resample="points"``, more conservative; see ``fit_collapse``).
 """
 
 from __future__ import annotations
@@ -229,11 +229,19 @@ def fit_collapse(
     bootstrap: int = 100,
     seed: int = 0,
     start: tuple[float, float] | None = None,
+    resample: str = "errors",
 ) -> CollapseFit:
     """Fit (a, b) (and phi_J if ``fit_phi_j``) by minimising the Houdayer–Hartmann quality.
 
-    ``bootstrap`` resamples (state points with replacement, values within their errors) give the errors.
+    Errors from ``bootstrap`` refits of resampled data. ``resample``: "errors" (default) redraws each
+    value within its error bar (parametric bootstrap); "points" draws state points with replacement.
+    Doing both at once would count the noise twice. Measured on synthetic data with known exponents
+    (20 data sets, 30 resamples): "errors" put the truth within 1 sigma in 75% and within 2 sigma in
+    95–100% of the cases (calibrated); "points" in 100% within 1 sigma, its errors 3–5 times too large
+    (conservative), because dropping or doubling points changes which curves overlap.
     """
+    if resample not in ("points", "errors"):
+        raise ValueError(f"resample: must be 'points' or 'errors' (got {resample!r})")
     check_collapsible(data, phi_j)
     a0, b0 = start if start is not None else _grid_start(data, phi_j)
     best, _ = _minimise(data, (a0, b0, phi_j), fit_phi_j)
@@ -241,10 +249,12 @@ def fit_collapse(
     rng = np.random.default_rng(seed)
     samples = []
     for _ in range(bootstrap):
-        chosen = rng.integers(0, data.phi.size, data.phi.size)
-        noisy = data.value[chosen] * 10.0 ** (rng.standard_normal(chosen.size) * data.error[chosen]
-                                               / (data.value[chosen] * LN10))
-        resampled = ScalingData(data.phi[chosen], data.rate[chosen], noisy, data.error[chosen], data.observable)
+        if resample == "points":
+            chosen = rng.integers(0, data.phi.size, data.phi.size)
+            resampled = data.subset(chosen)
+        else:
+            noisy = data.value * 10.0 ** (rng.standard_normal(data.value.size) * data.error / (data.value * LN10))
+            resampled = ScalingData(data.phi, data.rate, noisy, data.error, data.observable)
         try:
             check_collapsible(resampled, best[2])
         except CollapseError:

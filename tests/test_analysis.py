@@ -141,3 +141,21 @@ def test_analyze_refuses_a_table_that_cannot_be_collapsed(tmp_path):
     result = jamrheo("analyze", str(table))
     assert result.returncode == 2
     assert "need >= 2 densities" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_analyze_a_campaign_end_to_end(tmp_path):
+    """Sweep a tiny real campaign, then analyze it by its campaign file: the whole chain runs."""
+    campaign = tmp_path / "campaign.toml"
+    campaign.write_text("""
+models = ["linear"]
+phi = [0.60, 0.62, 0.67, 0.70]
+rates = [2e-2, 5e-2]
+n = 60
+strain = 0.3
+transient = 0.1
+""")
+    assert jamrheo("sweep", str(campaign), "--workers", "2", "--quiet").returncode == 0
+    result = jamrheo("analyze", str(campaign), "--bootstrap", "3")
+    assert result.returncode == 0, result.stderr
+    exponents = json.loads((tmp_path / "workspace" / "exponents.json").read_text())
+    assert exponents["exponents"] and all(row["n_points"] == 8 for row in exponents["exponents"])

@@ -426,7 +426,7 @@ def _run_points(client: Any, todo: list[tuple[RunConfig, Path]], checkpoint_seco
             done_cost += point_cost(config)
             elapsed = time.monotonic() - start
             remaining = (total_cost - done_cost) / (done_cost / elapsed) if done_cost > 0 else float("nan")
-            running = sum(len(keys) for keys in client.processing().values())
+            running = sum(1 for _, directory in todo if lock_is_held(directory / RUNNING_LOCK))
             bar.set_postfix_str(
                 f"running {running}, failed {len(failed)}, ETA {remaining / 60:.1f} min at the measured speed"
             )

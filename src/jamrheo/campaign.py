@@ -16,6 +16,7 @@ import json
 import math
 import os
 import socket
+import sys
 import time
 import tomllib
 import traceback
@@ -187,16 +188,24 @@ def point_cost(config: RunConfig) -> float:
 
 
 @contextmanager
-def _exclusive_lock(path: Path, payload: dict[str, Any]) -> Iterator[bool]:
-    """Try to take an exclusive flock on ``path``; yield whether it was taken (never blocks)."""
+def _exclusive_lock(path: Path, payload: dict[str, Any], wait_seconds: float = 0.0) -> Iterator[bool]:
+    """Try to take an exclusive flock on ``path`` for up to ``wait_seconds``; yield whether it was taken.
+
+    The short wait lets a run start while ``status`` (or the sweep's progress bar) probes the lock.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     handle: IO[str] = open(path, "a+")
     try:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            yield False
-            return
+        deadline = time.monotonic() + wait_seconds
+        while True:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    yield False
+                    return
+                time.sleep(0.05)
         handle.seek(0)
         handle.truncate()
         handle.write(json.dumps(payload))
@@ -210,10 +219,16 @@ def _exclusive_lock(path: Path, payload: dict[str, Any]) -> Iterator[bool]:
 
 
 def lock_is_held(path: Path) -> bool:
+    """Whether a process holds ``path`` exclusively (a shared probe, released at once, writes nothing)."""
     if not path.exists():
         return False
-    with _exclusive_lock(path, {"probe": True}) as taken:
-        return not taken
+    with open(path) as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+        fcntl.flock(handle, fcntl.LOCK_UN)
+        return False
 
 
 @contextmanager
@@ -239,7 +254,7 @@ def execute_point(job_dir: str, config_data: dict[str, Any], checkpoint_seconds:
     if (directory / SUMMARY).exists():
         return {"status": "done", "steps": 0, "job": directory.name}
     info = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}
-    with _exclusive_lock(directory / RUNNING_LOCK, info) as taken:
+    with _exclusive_lock(directory / RUNNING_LOCK, info, wait_seconds=10.0) as taken:
         if not taken:
             return {"status": "busy", "job": directory.name}
         try:
@@ -420,7 +435,10 @@ def _run_points(client: Any, todo: list[tuple[RunConfig, Path]], checkpoint_seco
                 outcome = future.result()
             except Exception as error:  # the task itself died (e.g. its worker was killed too often)
                 outcome = {"status": "failed", "reason": f"{type(error).__name__}: {error}"}
-            if outcome["status"] != "done":
+            if outcome["status"] == "busy":
+                print(f"skipped (another process is running it): {config.model} phi={config.phi} "
+                      f"rate={config.rate:g} seed={config.seed}", file=sys.stderr)
+            elif outcome["status"] != "done":
                 failed.append(f"{config.model} phi={config.phi} rate={config.rate:g} seed={config.seed}: "
                               f"{outcome.get('reason', outcome['status'])}")
             done_cost += point_cost(config)

@@ -24,6 +24,7 @@ from jamrheo import io
 from jamrheo.config import RunConfig
 from jamrheo.engine import (
     SAMPLE_COLUMNS,
+    ParticleSystem,
     RelaxationResult,
     ShearSimulation,
     SimulationError,
@@ -102,14 +103,20 @@ def _config_json(config: RunConfig) -> str:
     return json.dumps(config.model_dump(mode="json"), sort_keys=True)
 
 
-def _start(config: RunConfig) -> _Progress:
-    model = config.contact_model
-    system = bidisperse_system(
+def _placed_system(config: RunConfig) -> ParticleSystem:
+    return bidisperse_system(
         config.n, config.phi, config.seed, config.diameters, config.large_fraction, config.box_aspect
     )
-    relaxation = relax_overlaps(system, model, config.time_step, config.skin_length)
-    simulation = ShearSimulation(system, model, config.rate, config.time_step, config.skin_length)
-    return _Progress(simulation, relaxation)
+
+
+def _shear(config: RunConfig, system: ParticleSystem) -> ShearSimulation:
+    return ShearSimulation(system, config.contact_model, config.rate, config.time_step, config.skin_length)
+
+
+def _start(config: RunConfig) -> _Progress:
+    system = _placed_system(config)
+    relaxation = relax_overlaps(system, config.contact_model, config.time_step, config.skin_length)
+    return _Progress(_shear(config, system), relaxation)
 
 
 def save_checkpoint(path: Path, config: RunConfig, progress: _Progress) -> None:
@@ -158,11 +165,7 @@ def load_checkpoint(path: Path, config: RunConfig) -> _Progress:
             frames.append(frame)
         relaxation = RelaxationResult(**json.loads(handle.attrs["relaxation"]))
         engine_seconds = float(handle.attrs["engine_seconds"])
-    model = config.contact_model
-    system = bidisperse_system(
-        config.n, config.phi, config.seed, config.diameters, config.large_fraction, config.box_aspect
-    )
-    simulation = ShearSimulation(system, model, config.rate, config.time_step, config.skin_length)
+    simulation = _shear(config, _placed_system(config))
     simulation.restore_state(arrays, scalars)
     chunks = [samples] if samples.size else []
     return _Progress(simulation, relaxation, chunks, frames, engine_seconds)

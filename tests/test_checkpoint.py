@@ -1,0 +1,34 @@
+"""A run resumed from its checkpoint ends exactly where an uninterrupted run ends."""
+
+import pytest
+
+from jamrheo import RunConfig, simulate_state_point
+from jamrheo.run import TIMING_FIELDS, load_checkpoint
+
+CONFIG = RunConfig(n=60, phi=0.62, rate=2e-2, strain=0.6, transient=0.1, snapshots=2, seed=3)
+
+
+def physics(summary):
+    return {key: value for key, value in summary.items() if key not in TIMING_FIELDS}
+
+
+def test_resume_from_checkpoint_is_bit_for_bit(tmp_path):
+    checkpoint = tmp_path / "checkpoint.h5"
+    reference = simulate_state_point(CONFIG, progress=False)
+    # checkpoint after every chunk; the file left behind is the state one chunk before the end
+    simulate_state_point(CONFIG, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+    saved_step = load_checkpoint(checkpoint, CONFIG).simulation.step
+    assert 0 < saved_step < reference.summary["steps"]
+    resumed = simulate_state_point(CONFIG, progress=False, checkpoint=checkpoint, checkpoint_seconds=1e9)
+    assert physics(resumed.summary) == physics(reference.summary)
+    assert len(resumed.frames) == len(reference.frames) == 2
+    for mine, theirs in zip(resumed.frames, reference.frames, strict=True):
+        assert (mine["positions"] == theirs["positions"]).all() and mine["step"] == theirs["step"]
+
+
+def test_checkpoint_of_other_parameters_is_refused(tmp_path):
+    checkpoint = tmp_path / "checkpoint.h5"
+    simulate_state_point(CONFIG, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+    other = CONFIG.model_copy(update={"rate": 3e-2})
+    with pytest.raises(ValueError, match="other parameters"):
+        simulate_state_point(other, progress=False, checkpoint=checkpoint)

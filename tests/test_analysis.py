@@ -159,3 +159,16 @@ transient = 0.1
     assert result.returncode == 0, result.stderr
     exponents = json.loads((tmp_path / "workspace" / "exponents.json").read_text())
     assert exponents["exponents"] and all(row["n_points"] == 8 for row in exponents["exponents"])
+
+
+def test_stability_scan_refits_windows_and_marks_empty_ones():
+    from jamrheo.analysis import stability_scan
+
+    data = synthetic_data(seed=6)
+    rows = stability_scan(data, PHI_J, windows=(1.0, 0.5, 0.01), rate_cuts=(0,), start=(A_TRUE, B_TRUE))
+    full, half, empty = rows
+    assert full["n_points"] == data.phi.size and half["n_points"] < full["n_points"]
+    # exact scaling data: every window that can be fitted gives the true exponents within noise (3% values)
+    for row in (full, half):
+        assert row["a"] == pytest.approx(A_TRUE, abs=0.15) and row["b"] == pytest.approx(B_TRUE, abs=0.25)
+    assert np.isnan(empty["a"]) and np.isnan(empty["b"])

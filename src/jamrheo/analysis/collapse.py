@@ -295,8 +295,11 @@ def stability_scan(
                    "n_points": int(keep.sum())}
             try:
                 fit = fit_collapse(data.subset(keep), phi_j, bootstrap=0, start=start)
-                row.update({"a": fit.a, "b": fit.b, "quality": fit.quality})
             except CollapseError:
+                fit = None
+            if fit is not None and math.isfinite(fit.quality):
+                row.update({"a": fit.a, "b": fit.b, "quality": fit.quality})
+            else:  # too little overlap left in this window: no exponent, rather than the starting guess
                 row.update({"a": math.nan, "b": math.nan, "quality": math.nan})
             rows.append(row)
     return rows

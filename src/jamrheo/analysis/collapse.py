@@ -30,6 +30,8 @@ FloatArray = NDArray[np.float64]
 LN10 = math.log(10.0)
 #: fewest points, as a fraction of all, that must overlap another curve for a quality to count
 MIN_OVERLAP_FRACTION = 0.3
+#: Nelder–Mead restarts from the best point so far
+MAX_RESTARTS = 5
 
 
 class CollapseError(ValueError):
@@ -244,7 +246,13 @@ def fit_collapse(
         raise ValueError(f"resample: must be 'points' or 'errors' (got {resample!r})")
     check_collapsible(data, phi_j)
     a0, b0 = start if start is not None else _grid_start(data, phi_j)
-    best, _ = _minimise(data, (a0, b0, phi_j), fit_phi_j)
+    best, value = _minimise(data, (a0, b0, phi_j), fit_phi_j)
+    # the quality is piecewise smooth (brackets change with a, b): restart the simplex until it stops improving
+    for _ in range(MAX_RESTARTS):
+        candidate, candidate_value = _minimise(data, (best[0], best[1], best[2]), fit_phi_j)
+        if not candidate_value < value * (1.0 - 1e-9):
+            break
+        best, value = candidate, candidate_value
     quality, overlap = collapse_quality(data, best[0], best[1], best[2])
     rng = np.random.default_rng(seed)
     samples = []

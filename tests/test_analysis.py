@@ -172,3 +172,16 @@ def test_stability_scan_refits_windows_and_marks_empty_ones():
     for row in (full, half):
         assert row["a"] == pytest.approx(A_TRUE, abs=0.15) and row["b"] == pytest.approx(B_TRUE, abs=0.25)
     assert np.isnan(empty["a"]) and np.isnan(empty["b"])
+
+
+def test_correction_to_scaling_is_fitted_when_the_data_need_it():
+    """Data with a real correction (1 + 3 |Phi|): the plain fit is pulled away, the corrected one is not."""
+    base = synthetic_data(seed=8, relative_error=0.01)
+    factor = 1.0 + 3.0 * np.abs(PHI_J - base.phi)
+    data = ScalingData(base.phi, base.rate, base.value * factor, base.error * factor, base.observable)
+    plain = fit_collapse(data, PHI_J, bootstrap=0)
+    with_correction = fit_collapse(data, PHI_J, bootstrap=8, correction=True)
+    assert with_correction.quality < plain.quality
+    assert abs(with_correction.a - A_TRUE) < abs(plain.a - A_TRUE)
+    assert abs(with_correction.a - A_TRUE) < 3 * with_correction.a_err + 0.02
+    assert with_correction.correction_amplitude is not None and with_correction.correction_amplitude > 0

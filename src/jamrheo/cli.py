@@ -71,6 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
         command.add_argument("--fit-phi-j", action="store_true", help="fit phi_J too (starting from --phi-j)")
         command.add_argument("--bootstrap", type=int, default=100, help="bootstrap resamples for errors (default 100)")
         command.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
+        command.add_argument("--correction", action="store_true",
+                             help="also fit a leading correction to scaling, O = |Phi|^a F(x) (1 + c |Phi|^omega)")
         command.add_argument("--resample", choices=("errors", "points"), default="errors",
                              help="bootstrap: redraw values within their errors (default) or resample state points")
     return parser
@@ -177,7 +179,7 @@ def _analyze(arguments: argparse.Namespace, with_report: bool) -> int:
     try:
         table, out = _analysis_paths(arguments)
         options = AnalysisOptions(arguments.phi_j, arguments.fit_phi_j, arguments.bootstrap, arguments.seed,
-                                  resample=arguments.resample)
+                                  resample=arguments.resample, correction=arguments.correction)
         payload = analyze_table(table, out, options)
     except (CampaignError, CollapseError) as error:
         print(f"jamrheo: error: {error}", file=sys.stderr)

@@ -25,7 +25,8 @@ PAPER_TABLE_I: dict[tuple[str, str], tuple[float, float, float, float]] = {
 }
 CSV_COLUMNS = (
     "observable", "model", "a", "a_err", "b", "b_err", "phi_j", "phi_j_err", "quality", "n_points",
-    "y_gamma", "y_gamma_err", "beta", "beta_err", "paper_a", "paper_a_err", "paper_b", "paper_b_err",
+    "y_gamma", "y_gamma_err", "beta", "beta_err", "correction_c", "correction_c_err", "correction_omega",
+    "correction_omega_err", "paper_a", "paper_a_err", "paper_b", "paper_b_err",
 )
 
 
@@ -37,6 +38,11 @@ class AnalysisOptions:
     seed: int = 0
     stability: bool = True
     resample: str = "errors"
+    correction: bool = False
+
+
+def _or_nan(value: float | None) -> float:
+    return math.nan if value is None else value
 
 
 def _row(model: str, fit: CollapseFit) -> dict[str, Any]:
@@ -46,6 +52,9 @@ def _row(model: str, fit: CollapseFit) -> dict[str, Any]:
         "phi_j": fit.phi_j, "phi_j_err": fit.phi_j_err if fit.phi_j_err is not None else math.nan,
         "quality": fit.quality, "n_points": fit.n_points, "y_gamma": fit.y_gamma, "y_gamma_err": fit.y_gamma_err,
         "beta": fit.beta, "beta_err": fit.beta_err,
+        "correction_c": _or_nan(fit.correction_amplitude), "correction_c_err": _or_nan(fit.correction_amplitude_err),
+        "correction_omega": _or_nan(fit.correction_exponent),
+        "correction_omega_err": _or_nan(fit.correction_exponent_err),
         "paper_a": paper[0], "paper_a_err": paper[1], "paper_b": paper[2], "paper_b_err": paper[3],
     }
 
@@ -65,7 +74,7 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
             try:
                 data = scaling_data(rows, model, observable)
                 fit = fit_collapse(data, options.phi_j, options.fit_phi_j, options.bootstrap, options.seed,
-                                   resample=options.resample)
+                                   resample=options.resample, correction=options.correction)
             except CollapseError as error:
                 errors.append(f"{model} {observable}: {error}")
                 continue

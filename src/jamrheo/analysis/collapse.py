@@ -169,7 +169,11 @@ class CollapseFit:
     a_err: float = math.nan
     b_err: float = math.nan
     phi_j_err: float | None = None
-    bootstrap: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    bootstrap: FloatArray = field(default_factory=lambda: np.zeros((0, 5)))
+    correction_amplitude: float | None = None
+    correction_amplitude_err: float | None = None
+    correction_exponent: float | None = None
+    correction_exponent_err: float | None = None
 
     @property
     def y_gamma(self) -> float:
@@ -194,21 +198,42 @@ class CollapseFit:
         return math.nan
 
 
-def _minimise(data: ScalingData, start: tuple[float, float, float], fit_phi_j: bool) -> tuple[FloatArray, float]:
-    def objective(parameters: FloatArray) -> float:
-        a, b = parameters[0], parameters[1]
-        phi_j = parameters[2] if fit_phi_j else start[2]
-        if b <= 0.05 or (fit_phi_j and not data.phi.min() < phi_j < data.phi.max()):
+#: order of the parameter vector: exponents, jamming density, correction amplitude and exponent
+PARAMETERS = ("a", "b", "phi_j", "c", "omega")
+SIMPLEX_STEPS = np.array([0.3, 0.3, 0.003, 0.5, 0.3])
+
+
+def corrected(data: ScalingData, phi_j: float, amplitude: float, exponent: float) -> ScalingData | None:
+    """O / (1 + c |Phi|**omega): the data with the leading correction to scaling divided out (None if <= 0)."""
+    if amplitude == 0.0:
+        return data
+    factor = 1.0 + amplitude * np.abs(phi_j - data.phi) ** exponent
+    if np.any(factor <= 0):
+        return None
+    return ScalingData(data.phi, data.rate, data.value / factor, data.error / factor, data.observable)
+
+
+def _minimise(data: ScalingData, start: FloatArray, free: NDArray[np.bool_]) -> tuple[FloatArray, float]:
+    """Nelder–Mead over the free entries of (a, b, phi_J, c, omega), the others held at ``start``."""
+
+    def objective(values: FloatArray) -> float:
+        parameters = start.copy()
+        parameters[free] = values
+        a, b, phi_j, amplitude, exponent = parameters
+        if b <= 0.05 or not data.phi.min() < phi_j < data.phi.max() or not 0.1 <= exponent <= 4.0:
             return 1e12
-        quality, _ = collapse_quality(data, a, b, phi_j)
+        target = corrected(data, phi_j, amplitude, exponent)
+        if target is None:
+            return 1e12
+        quality, _ = collapse_quality(target, a, b, phi_j)
         return quality if math.isfinite(quality) else 1e12
 
-    initial = np.array(start if fit_phi_j else start[:2], dtype=np.float64)
-    steps = np.array([0.3, 0.3, 0.003])[: initial.size]
-    simplex = np.vstack([initial] + [initial + np.diag(steps)[k] for k in range(initial.size)])
+    initial = start[free]
+    simplex = np.vstack([initial] + [initial + np.diag(SIMPLEX_STEPS[free])[k] for k in range(initial.size)])
     result = minimize(objective, initial, method="Nelder-Mead",
-                      options={"initial_simplex": simplex, "xatol": 1e-4, "fatol": 1e-6, "maxiter": 2000})
-    parameters = np.append(result.x, start[2]) if not fit_phi_j else result.x
+                      options={"initial_simplex": simplex, "xatol": 1e-4, "fatol": 1e-6, "maxiter": 4000})
+    parameters = start.copy()
+    parameters[free] = result.x
     return parameters, float(result.fun)
 
 
@@ -232,6 +257,7 @@ def fit_collapse(
     seed: int = 0,
     start: tuple[float, float] | None = None,
     resample: str = "errors",
+    correction: bool = False,
 ) -> CollapseFit:
     """Fit (a, b) (and phi_J if ``fit_phi_j``) by minimising the Houdayer–Hartmann quality.
 
@@ -241,19 +267,26 @@ def fit_collapse(
     (20 data sets, 30 resamples): "errors" put the truth within 1 sigma in 75% and within 2 sigma in
     95–100% of the cases (calibrated); "points" in 100% within 1 sigma, its errors 3–5 times too large
     (conservative), because dropping or doubling points changes which curves overlap.
+
+    ``correction``: also fit the leading correction to scaling, O = |Phi|**a F(x) (1 + c |Phi|**omega)
+    (amplitude c, exponent omega in [0.1, 4]), the simplest form of the corrections that Olsson & Teitel
+    (Phys. Rev. E 83, 030302 (2011)) found necessary.
     """
     if resample not in ("points", "errors"):
         raise ValueError(f"resample: must be 'points' or 'errors' (got {resample!r})")
     check_collapsible(data, phi_j)
     a0, b0 = start if start is not None else _grid_start(data, phi_j)
-    best, value = _minimise(data, (a0, b0, phi_j), fit_phi_j)
+    free = np.array([True, True, fit_phi_j, correction, correction])
+    best, value = _minimise(data, np.array([a0, b0, phi_j, 0.0, 1.0]), free)
     # the quality is piecewise smooth (brackets change with a, b): restart the simplex until it stops improving
     for _ in range(MAX_RESTARTS):
-        candidate, candidate_value = _minimise(data, (best[0], best[1], best[2]), fit_phi_j)
+        candidate, candidate_value = _minimise(data, best, free)
         if not candidate_value < value * (1.0 - 1e-9):
             break
         best, value = candidate, candidate_value
-    quality, overlap = collapse_quality(data, best[0], best[1], best[2])
+    target = corrected(data, best[2], best[3], best[4])
+    assert target is not None  # the optimiser never accepts a non-positive correction factor
+    quality, overlap = collapse_quality(target, best[0], best[1], best[2])
     rng = np.random.default_rng(seed)
     samples = []
     for _ in range(bootstrap):
@@ -267,16 +300,20 @@ def fit_collapse(
             check_collapsible(resampled, best[2])
         except CollapseError:
             continue
-        parameters, value = _minimise(resampled, (best[0], best[1], best[2]), fit_phi_j)
-        if value < 1e12:
+        parameters, resampled_value = _minimise(resampled, best, free)
+        if resampled_value < 1e12:
             samples.append(parameters)
-    draws = np.array(samples) if samples else np.zeros((0, 3))
-    errors = np.std(draws, axis=0, ddof=1) if len(samples) >= 2 else np.full(3, math.nan)
+    draws = np.array(samples) if samples else np.zeros((0, len(PARAMETERS)))
+    errors = np.std(draws, axis=0, ddof=1) if len(samples) >= 2 else np.full(len(PARAMETERS), math.nan)
     return CollapseFit(
         observable=data.observable, a=float(best[0]), b=float(best[1]), phi_j=float(best[2]),
         quality=float(quality), n_points=int(data.phi.size), n_overlap=int(overlap),
         a_err=float(errors[0]), b_err=float(errors[1]),
         phi_j_err=float(errors[2]) if fit_phi_j else None, bootstrap=draws,
+        correction_amplitude=float(best[3]) if correction else None,
+        correction_amplitude_err=float(errors[3]) if correction else None,
+        correction_exponent=float(best[4]) if correction else None,
+        correction_exponent_err=float(errors[4]) if correction else None,
     )
 
 

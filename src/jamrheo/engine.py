@@ -124,12 +124,6 @@ def neighbour_list(
     return start, index
 
 
-#: Systems at least this large are kept sorted in space (by neighbour cell) so that the pair loop's memory
-#: accesses stay local; below it everything fits in cache and the order is left alone.
-REORDER_MIN_PARTICLES = 4096
-#: Steps between spatial re-sorts (at global step multiples, so the trajectory does not depend on chunking).
-REORDER_INTERVAL = 1000
-
 SAMPLE_COLUMNS = (
     "step", "p_xx", "p_yy", "p_zz", "p_yz", "p_xz", "p_xy",
     "kinetic_energy", "elastic_energy", "dissipation_rate", "contacts", "max_overlap",
@@ -148,10 +142,6 @@ class ShearSimulation:
         skin: Verlet skin [d].
         velocities: peculiar velocities [d/time], zero unless given.
         step: global step index of the current state.
-        reorder_every: steps between spatial re-sorts of the particles (0: never); default
-            REORDER_INTERVAL for N >= REORDER_MIN_PARTICLES, else 0. Re-sorting permutes the rows of every
-            per-particle array of ``system`` together; ``particle_ids[k]`` is the original index of row k and
-            ``in_original_order`` undoes the permutation.
     """
 
     system: ParticleSystem
@@ -161,17 +151,12 @@ class ShearSimulation:
     skin: float
     velocities: FloatArray | None = None
     step: int = 0
-    reorder_every: int | None = None
     forces: FloatArray = field(init=False)
     n_rebuilds: int = field(init=False, default=0)
-    particle_ids: NDArray[np.int64] = field(init=False)
 
     def __post_init__(self) -> None:
         if self.velocities is None:
             self.velocities = np.zeros_like(self.system.positions)
-        if self.reorder_every is None:
-            self.reorder_every = REORDER_INTERVAL if self.system.n >= REORDER_MIN_PARTICLES else 0
-        self.particle_ids = np.arange(self.system.n)
         self._displacement = np.zeros_like(self.system.positions)
         self.forces = np.zeros_like(self.system.positions)
         self._rebuild()
@@ -229,25 +214,13 @@ class ShearSimulation:
         return forces
 
     def advance(self, n_steps: int, sample_every: int = 0) -> FloatArray:
-        """Advance ``n_steps`` (compiled calls, split only at re-sorts); return the samples (rows of SAMPLE_COLUMNS).
+        """Advance ``n_steps`` in one compiled call; return the samples taken (rows of SAMPLE_COLUMNS).
 
         A sample is taken after every step whose global index is a multiple of ``sample_every``
         (0: none). Stresses are per volume [force/d**2], energies total [M d**2/time**2].
         """
         if n_steps < 0:
             raise ValueError(f"n_steps: must be >= 0 (got {n_steps})")
-        chunks = []
-        target = self.step + n_steps
-        while self.step < target:
-            stop = target
-            if self.reorder_every:
-                stop = min(target, (self.step // self.reorder_every + 1) * self.reorder_every)
-            chunks.append(self._advance_compiled(stop - self.step, sample_every))
-            if self.reorder_every and self.step % self.reorder_every == 0:
-                self._sort_in_space()
-        return np.concatenate(chunks) if chunks else np.zeros((0, _sllod.N_COLUMNS))
-
-    def _advance_compiled(self, n_steps: int, sample_every: int) -> FloatArray:
         capacity = 0
         if sample_every > 0:
             capacity = (self.step + n_steps) // sample_every - self.step // sample_every
@@ -269,33 +242,12 @@ class ShearSimulation:
             )
         return samples[:n_samples]
 
-    def _sort_in_space(self) -> None:
-        """Permute all per-particle rows into neighbour-cell order, then rebuild the list."""
-        box = self.system.box
-        cells = np.maximum(1, np.floor(box / (self.system.diameters.max() + self.skin))).astype(np.int64)
-        coordinates = np.clip(((self.system.positions / box + 0.5) * cells).astype(np.int64), 0, cells - 1)
-        keys = (coordinates[:, 2] * cells[1] + coordinates[:, 1]) * cells[0] + coordinates[:, 0]
-        order = np.argsort(keys, kind="stable")
-        for array in (self.system.positions, self.peculiar_velocities, self.forces, self.system.masses,
-                      self.system.diameters):
-            array[:] = array[order]
-        self.particle_ids = self.particle_ids[order]
-        self._rebuild()
-
-    def in_original_order(self, array: NDArray) -> NDArray:
-        """Rows of a per-particle ``array`` (current order) put back in the original particle order."""
-        original = np.empty_like(array)
-        original[self.particle_ids] = array
-        return original
-
     def checkpoint_state(self) -> tuple[dict[str, NDArray], dict[str, float | int]]:
         """Everything needed to continue bit for bit: arrays (copies) and scalars."""
         arrays: dict[str, NDArray] = {
             "positions": self.system.positions.copy(), "velocities": self.peculiar_velocities.copy(),
             "forces": self.forces.copy(), "displacement": self._displacement.copy(),
             "neighbour_start": self._start.copy(), "neighbour_index": self._index.copy(),
-            "particle_ids": self.particle_ids.copy(), "masses": self.system.masses.copy(),
-            "diameters": self.system.diameters.copy(),
         }
         scalars: dict[str, float | int] = {
             "step": self.step, "strain_at_build": self._strain_at_build, "n_rebuilds": self.n_rebuilds,
@@ -305,9 +257,6 @@ class ShearSimulation:
     def restore_state(self, arrays: dict[str, NDArray], scalars: dict[str, float | int]) -> None:
         """Inverse of ``checkpoint_state``: continue exactly where that state was taken."""
         self.system.positions[:] = arrays["positions"]
-        self.system.masses[:] = arrays["masses"]
-        self.system.diameters[:] = arrays["diameters"]
-        self.particle_ids = np.asarray(arrays["particle_ids"], dtype=np.int64).copy()
         self.peculiar_velocities[:] = arrays["velocities"]
         self.forces[:] = arrays["forces"]
         self._displacement[:] = arrays["displacement"]

@@ -36,7 +36,7 @@ from jamrheo.statistics import blocking_estimate
 #: Particle-steps per compiled call: about a second of work, so the bar moves and checkpoints are timely.
 CHUNK_PARTICLE_STEPS = 5_000_000
 CHECKPOINT_NAME = "checkpoint.h5"
-CHECKPOINT_FORMAT = 2
+CHECKPOINT_FORMAT = 1
 #: Summary fields that measure the machine, not the physics (they differ between identical runs).
 TIMING_FIELDS = frozenset({"wall_seconds", "engine_seconds", "steps_per_second"})
 
@@ -219,8 +219,8 @@ def simulate_state_point(
                 )
             if stop in snapshot_steps:
                 state.frames.append({
-                    "step": simulation.step, "positions": simulation.in_original_order(system.positions),
-                    "lab_velocities": simulation.in_original_order(simulation.lab_velocities), "box": system.box.copy(),
+                    "step": simulation.step, "positions": system.positions.copy(),
+                    "lab_velocities": simulation.lab_velocities, "box": system.box.copy(),
                     "shear_offset": simulation.shear_offset, "strain": simulation.strain,
                 })
             due = time.monotonic() - last_checkpoint >= checkpoint_seconds
@@ -263,8 +263,7 @@ def simulate_state_point(
         "steps_per_second": simulation.step / state.engine_seconds if state.engine_seconds > 0 else float("nan"),
         "jamrheo_version": version("jamrheo"),
     })
-    return StatePointResult(summary, series, simulation.in_original_order(system.diameters),
-                            simulation.in_original_order(system.masses), state.frames)
+    return StatePointResult(summary, series, system.diameters.copy(), system.masses.copy(), state.frames)
 
 
 def run_state_point(

@@ -374,8 +374,7 @@ def sweep(
     ``scheduler``: address of an existing Dask scheduler (``tcp://host:port``); default: a
     ``LocalCluster`` of ``workers`` single-threaded processes (default: one per core).
     """
-    from dask.distributed import Client, LocalCluster, as_completed
-    from tqdm import tqdm
+    from dask.distributed import Client, LocalCluster
 
     root = campaign.root
     with sweep_lock(root):
@@ -405,7 +404,7 @@ def sweep(
                 )
                 client = Client(cluster)
             try:
-                failed = _run_points(client, todo, campaign.config.checkpoint_seconds, progress, as_completed, tqdm)
+                failed = _run_points(client, todo, campaign.config.checkpoint_seconds, progress)
             finally:
                 client.close()
                 if cluster is not None:
@@ -415,8 +414,12 @@ def sweep(
     return SweepReport(len(todo), done, failed, skipped_failed, results)
 
 
-def _run_points(client: Any, todo: list[tuple[RunConfig, Path]], checkpoint_seconds: float,
-                progress: bool, as_completed: Any, tqdm: Any) -> list[str]:
+def _run_points(
+    client: Any, todo: list[tuple[RunConfig, Path]], checkpoint_seconds: float, progress: bool
+) -> list[str]:
+    from dask.distributed import as_completed
+    from tqdm import tqdm
+
     total_cost = sum(point_cost(config) for config, _ in todo)
     futures = {}
     for rank, (config, directory) in enumerate(todo):

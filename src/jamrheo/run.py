@@ -99,6 +99,10 @@ class _Progress:
     engine_seconds: float = 0.0
 
 
+def _all_samples(chunks: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+    return np.concatenate(chunks) if chunks else np.zeros((0, len(SAMPLE_COLUMNS)))
+
+
 def _config_json(config: RunConfig) -> str:
     return json.dumps(config.model_dump(mode="json"), sort_keys=True)
 
@@ -124,7 +128,7 @@ def save_checkpoint(path: Path, config: RunConfig, progress: _Progress) -> None:
     import h5py
 
     arrays, scalars = progress.simulation.checkpoint_state()
-    samples = np.concatenate(progress.chunks) if progress.chunks else np.zeros((0, len(SAMPLE_COLUMNS)))
+    samples = _all_samples(progress.chunks)
     with io.atomic_path(path) as temporary, h5py.File(temporary, "w") as handle:
         handle.attrs["format"] = CHECKPOINT_FORMAT
         handle.attrs["config"] = _config_json(config)
@@ -212,10 +216,11 @@ def simulate_state_point(
             state.engine_seconds += time.perf_counter() - tic
             state.chunks.append(new_samples)
             bar.update(n_steps)
-            if new_samples.size and new_samples[:, SAMPLE_COLUMNS.index("max_overlap")].max() > config.max_overlap:
+            worst_overlap = new_samples[:, SAMPLE_COLUMNS.index("max_overlap")].max() if new_samples.size else 0.0
+            if worst_overlap > config.max_overlap:
                 raise SimulationError(
-                    f"overlap {new_samples[:, SAMPLE_COLUMNS.index('max_overlap')].max():.3g} d exceeds the safe "
-                    f"limit {config.max_overlap} d at strain {simulation.strain:.4g}: reduce --dt or --rate"
+                    f"overlap {worst_overlap:.3g} d exceeds the safe limit {config.max_overlap} d at strain "
+                    f"{simulation.strain:.4g}: reduce --dt or --rate"
                 )
             if stop in snapshot_steps:
                 state.frames.append({
@@ -228,7 +233,7 @@ def simulate_state_point(
                 save_checkpoint(checkpoint, config, state)
                 last_checkpoint = time.monotonic()
 
-    samples = np.concatenate(state.chunks) if state.chunks else np.zeros((0, len(SAMPLE_COLUMNS)))
+    samples = _all_samples(state.chunks)
     series = derived_series(samples, config.n, system.volume, config.rate)
     series["time"] = series["step"] * dt
     series["strain"] = series["step"] * dt * config.rate

@@ -88,11 +88,18 @@ def check_collapsible(data: ScalingData, phi_j: float) -> None:
             )
 
 
-def _line_fit_at(x: FloatArray, y: FloatArray, dy: FloatArray, at: float) -> tuple[float, float]:
+def _weighted_sums(
+    x: FloatArray, y: FloatArray, dy: FloatArray
+) -> tuple[FloatArray, float, float, float, float, float, float]:
+    """Weights 1/dy^2 and the sums of a weighted straight-line fit: w, K, Kx, Kxx, Ky, Kxy, determinant."""
     w = 1.0 / dy**2
-    k, kx, kxx = w.sum(), (w * x).sum(), (w * x * x).sum()
-    ky, kxy = (w * y).sum(), (w * x * y).sum()
-    determinant = k * kxx - kx * kx
+    k, kx, kxx = float(w.sum()), float((w * x).sum()), float((w * x * x).sum())
+    ky, kxy = float((w * y).sum()), float((w * x * y).sum())
+    return w, k, kx, kxx, ky, kxy, k * kxx - kx * kx
+
+
+def _line_fit_at(x: FloatArray, y: FloatArray, dy: FloatArray, at: float) -> tuple[float, float]:
+    _, k, kx, kxx, ky, kxy, determinant = _weighted_sums(x, y, dy)
     if determinant <= 0:  # all bracketing points at one x
         return float(ky / k), float(1.0 / k)
     value = ((kxx * ky - kx * kxy) + at * (k * kxy - kx * ky)) / determinant
@@ -361,9 +368,7 @@ def bagnold_slope(rate: FloatArray, value: FloatArray, error: FloatArray) -> tup
     dy = error / (value * LN10)
     if x.size < 2 or np.ptp(x) == 0:
         raise CollapseError("Bagnold check: need >= 2 distinct rates at the lowest density")
-    w = 1.0 / dy**2
-    k, kx, kxx, ky, kxy = w.sum(), (w * x).sum(), (w * x * x).sum(), (w * y).sum(), (w * x * y).sum()
-    determinant = k * kxx - kx * kx
+    w, k, kx, kxx, ky, kxy, determinant = _weighted_sums(x, y, dy)
     slope = (k * kxy - kx * ky) / determinant
     intercept = (kxx * ky - kx * kxy) / determinant
     slope_error = math.sqrt(k / determinant)

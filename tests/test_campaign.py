@@ -104,14 +104,14 @@ def test_task_keys_differ_between_stores_with_identical_state_points(tmp_path):
 def test_a_duplicate_task_does_not_rerun_a_point_finished_while_it_waited(tmp_path):
     import threading
 
-    from jamrheo.campaign import RUNNING_LOCK, _exclusive_lock, execute_point
+    from jamrheo.campaign import RUNNING_LOCK, exclusive_lock, execute_point
 
     path = write_campaign(tmp_path, TINY.format(phi="[0.6]"))
     ((config, job),) = load_campaign(path).jobs()
     directory = Path(job.path)
     outcome = {}
     # another task holds the point; this one waits for the lock (up to 10 s) ...
-    with _exclusive_lock(directory / RUNNING_LOCK, {"pid": 0}) as taken:
+    with exclusive_lock(directory / RUNNING_LOCK, {"pid": 0}) as taken:
         assert taken
         waiting = threading.Thread(
             target=lambda: outcome.update(execute_point(job.path, config.model_dump(mode="json"), 600.0)))
@@ -153,7 +153,7 @@ def test_sweep_writes_results_skips_finished_points_and_runs_only_new_ones(tmp_p
     assert all(after[job]["wall_seconds"] == wall for job, wall in before.items())  # not recomputed
 
     status = jamrheo("status", str(path))
-    assert "done: 3  running: 0  pending: 0  failed: 0" in status.stdout
+    assert "done: 3  stale: 0  running: 0  pending: 0  failed: 0" in status.stdout
     # the store is a signac project that signac's own tools can query
     import signac
 

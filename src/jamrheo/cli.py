@@ -61,6 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--scheduler", default=None, help="address of a running Dask scheduler, tcp://HOST:PORT")
     sweep.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
     sweep.add_argument("--retry-failed", action="store_true", help="also rerun points that failed, from scratch")
+    sweep.add_argument("--recompute-stale", action="store_true",
+                       help="also rerun points computed by another physics version (old results kept aside)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
 
     status = commands.add_parser("status", help="done / running / pending / failed points of a campaign.toml")
@@ -165,13 +167,15 @@ def _sweep(arguments: argparse.Namespace) -> int:
     try:
         campaign = load_campaign(arguments.campaign)
         report = sweep(campaign, arguments.scheduler, arguments.workers, arguments.retry_failed,
-                       progress=not arguments.quiet)
+                       progress=not arguments.quiet, recompute_stale=arguments.recompute_stale)
     except CampaignError as error:
         print(f"jamrheo: error: {error}", file=sys.stderr)
         return 2
     total = len(campaign.config.state_points())
     print(f"ran {report.ran} point(s); {report.done}/{total} done; {len(report.failed)} failed now"
           + (f"; {report.skipped_failed} failed earlier, not retried (--retry-failed)" if report.skipped_failed else "")
+          + (f"; {report.skipped_stale} of another physics version, left out of the results (--recompute-stale)"
+             if report.skipped_stale else "")
           + f"; results: {report.results}")
     for line in report.failed:
         print(f"  failed: {line}")
@@ -192,7 +196,7 @@ def _status(arguments: argparse.Namespace) -> int:
         print(f"{status.state:<8} {config.model:<7} {config.phi:>7.4g} {config.rate:>9.3g} {config.seed:>5}  "
               f"{status.job_id:<32}  {status.detail}")
     counts = {state: sum(1 for status in statuses if status.state == state)
-              for state in ("done", "running", "pending", "failed")}
+              for state in ("done", "stale", "running", "pending", "failed")}
     print("  ".join(f"{state}: {count}" for state, count in counts.items()))
     return 0
 

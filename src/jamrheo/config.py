@@ -17,6 +17,13 @@ MODEL_PRESETS: dict[str, dict[str, float]] = {
     "hertz": {"exponent": 1.5, "stiffness": 1.0e4},
 }
 
+#: Version of the physics behind a trajectory. Two runs of equal ``RunConfig.identity()`` and equal physics version
+#: give the same trajectory bit for bit; bump it with any change that alters the trajectory of a resolved state
+#: point (a kernel, the integrator, the placement, FIRE, the sampling), and say why in CHANGELOG.md. Recorded in
+#: every checkpoint and summary: a checkpoint of another version is refused, a result of another version is
+#: reported as stale and kept out of the results tables (docs/campaigns.md, "Identity").
+PHYSICS_VERSION = 1
+
 #: Upper bound of the volume fraction for random initial placement followed by FIRE relaxation.
 PHI_MAX = 0.74
 
@@ -173,10 +180,24 @@ class RunConfig(BaseModel):
     def contact_model(self) -> ContactModel:
         base = ContactModel.preset(self.model, damping=self.damping)
         overrides = {key: value for key, value in (("stiffness", self.stiffness), ("exponent", self.exponent))
-                     if value is not None}
+                     if value is not None and value != getattr(base, key)}
         if overrides:
             return base.model_copy(update={"name": "custom", **overrides})
         return base
+
+    def resolved(self) -> RunConfig:
+        """The same run with every value the code would fill in written out: ``dt``, ``skin``, ``sample_every``,
+        ``stiffness`` and ``exponent``. Two configs run the same trajectory (at one PHYSICS_VERSION) exactly when
+        their resolved forms are equal, whatever a code default is changed to later."""
+        contact = self.contact_model
+        return self.model_copy(update={
+            "dt": self.time_step, "skin": self.skin_length, "sample_every": self.sampling_interval,
+            "stiffness": contact.stiffness, "exponent": contact.exponent,
+        })
+
+    def identity(self) -> dict[str, Any]:
+        """The resolved parameters as a JSON-ready dict: a campaign's signac state point, a checkpoint's key."""
+        return self.resolved().model_dump(mode="json")
 
     @property
     def masses(self) -> tuple[float, float]:

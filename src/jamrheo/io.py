@@ -20,8 +20,14 @@ from numpy.typing import NDArray
 
 
 @contextmanager
-def atomic_path(target: Path) -> Iterator[Path]:
-    """Yield a temporary path next to ``target``; rename it onto ``target`` only if the block succeeds."""
+def atomic_path(target: Path, replace: bool = True) -> Iterator[Path]:
+    """Yield a temporary path next to ``target``; rename it onto ``target`` only if the block succeeds.
+
+    The file is flushed to disk (fsync) before the rename and the directory after it, so that a crash or power
+    loss leaves either the old ``target`` or the complete new one; a failed write (disk full: ENOSPC) raises
+    and leaves the old ``target`` untouched. ``replace=False``: never replace an existing ``target``
+    (``FileExistsError``; the check and the rename are one atomic ``link``).
+    """
     target.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     os.close(handle)
@@ -31,14 +37,27 @@ def atomic_path(target: Path) -> Iterator[Path]:
     os.chmod(temporary_path, 0o666 & ~umask)  # mkstemp creates 0600; give the usual file mode
     try:
         yield temporary_path
-        os.replace(temporary_path, target)
+        _fsync(temporary_path)
+        if replace:
+            os.replace(temporary_path, target)
+        else:
+            os.link(temporary_path, target)
+        _fsync(target.parent)
     finally:
         if temporary_path.exists():
             temporary_path.unlink()
 
 
-def write_json(target: Path, payload: Mapping[str, Any]) -> None:
-    with atomic_path(target) as temporary:
+def _fsync(path: Path) -> None:
+    descriptor = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+
+
+def write_json(target: Path, payload: Mapping[str, Any], replace: bool = True) -> None:
+    with atomic_path(target, replace) as temporary:
         temporary.write_text(json.dumps(payload, indent=2, sort_keys=True) + "\n")
 
 

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from jamrheo import io
-from jamrheo.config import MIN_PRODUCTION_SAMPLES, RunConfig
+from jamrheo.config import MIN_PRODUCTION_SAMPLES, PHYSICS_VERSION, RunConfig
 from jamrheo.engine import (
     SAMPLE_COLUMNS,
     ParticleSystem,
@@ -37,7 +37,10 @@ from jamrheo.statistics import detect_stationarity, time_average
 #: Particle-steps per compiled call: about a second of work, so the bar moves and checkpoints are timely.
 CHUNK_PARTICLE_STEPS = 5_000_000
 CHECKPOINT_NAME = "checkpoint.h5"
-CHECKPOINT_FORMAT = 2
+#: Format 3 keys a checkpoint by the run's resolved identity and records the physics version; format 2 (the
+#: unresolved parameters, physics version 1) is still read.
+CHECKPOINT_FORMAT = 3
+READABLE_CHECKPOINT_FORMATS = (2, 3)
 #: Summary fields that measure the machine, not the physics (they differ between identical runs).
 TIMING_FIELDS = frozenset({"wall_seconds", "engine_seconds", "steps_per_second"})
 
@@ -167,8 +170,8 @@ def _all_samples(chunks: list[NDArray[np.float64]]) -> NDArray[np.float64]:
     return np.concatenate(chunks) if chunks else np.zeros((0, len(SAMPLE_COLUMNS)))
 
 
-def _config_json(config: RunConfig) -> str:
-    return json.dumps(config.model_dump(mode="json"), sort_keys=True)
+class CheckpointError(ValueError):
+    """A checkpoint cannot be resumed (unreadable, of other parameters or of another physics version)."""
 
 
 def _placed_system(config: RunConfig) -> ParticleSystem:
@@ -195,7 +198,8 @@ def save_checkpoint(path: Path, config: RunConfig, progress: _Progress) -> None:
     samples = _all_samples(progress.chunks)
     with io.atomic_path(path) as temporary, h5py.File(temporary, "w") as handle:
         handle.attrs["format"] = CHECKPOINT_FORMAT
-        handle.attrs["config"] = _config_json(config)
+        handle.attrs["config"] = json.dumps(config.identity(), sort_keys=True)
+        handle.attrs["physics_version"] = PHYSICS_VERSION
         handle.attrs["engine_seconds"] = progress.engine_seconds
         handle.attrs["production_steps"] = progress.production_steps
         handle.attrs["extensions"] = progress.extensions
@@ -215,16 +219,36 @@ def save_checkpoint(path: Path, config: RunConfig, progress: _Progress) -> None:
 
 
 def load_checkpoint(path: Path, config: RunConfig) -> _Progress:
-    """Rebuild the run state saved by ``save_checkpoint``; refuse a checkpoint of other parameters."""
+    """Rebuild the run state saved by ``save_checkpoint``; refuse (``CheckpointError``, naming the file and what to
+    do) a checkpoint that is unreadable, of other resolved parameters or of another physics version."""
+    remedy = "pass --overwrite (jamrheo run) or --retry-failed (jamrheo sweep) to start the point again"
+    try:
+        return _read_checkpoint(path, config, remedy)
+    except CheckpointError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError) as error:  # h5py raises OSError for a damaged file
+        raise CheckpointError(f"{path}: corrupt or truncated checkpoint ({type(error).__name__}: {error}); "
+                              f"{remedy}") from None
+
+
+def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
     import h5py
 
     with h5py.File(path, "r") as handle:
-        if int(handle.attrs["format"]) != CHECKPOINT_FORMAT:
-            raise ValueError(f"--out: {path} was written by another version of jamrheo (checkpoint format "
-                             f"{int(handle.attrs['format'])}, this one reads {CHECKPOINT_FORMAT}); pass --overwrite "
-                             "to discard it")
-        if handle.attrs["config"] != _config_json(config):
-            raise ValueError(f"--out: {path} belongs to a run with other parameters; pass --overwrite to discard it")
+        written_format = int(handle.attrs["format"])
+        if written_format not in READABLE_CHECKPOINT_FORMATS:
+            raise CheckpointError(f"{path} was written by another version of jamrheo (checkpoint format "
+                                  f"{written_format}, this one reads {READABLE_CHECKPOINT_FORMATS}); {remedy}")
+        physics_version = int(handle.attrs.get("physics_version", 1))
+        if physics_version != PHYSICS_VERSION:
+            raise CheckpointError(f"{path} was written by physics version {physics_version}, this is "
+                                  f"{PHYSICS_VERSION}: its trajectory cannot be continued with other physics; "
+                                  f"{remedy} (jamrheo sweep --recompute-stale)")
+        # format 2 stored the unresolved parameters: resolving them now is right, as no default has changed
+        # within physics version 1
+        if RunConfig(**json.loads(handle.attrs["config"])).identity() != config.identity():
+            raise CheckpointError(f"{path} belongs to a run with other parameters (or other code defaults); "
+                                  f"{remedy}")
         arrays = {key: np.asarray(value) for key, value in handle["state"].items()}
         scalars: dict[str, float | int] = {
             "step": int(handle.attrs["step"]), "strain_at_build": float(handle.attrs["strain_at_build"]),
@@ -328,7 +352,8 @@ def simulate_state_point(
     production_steps = state.production_steps
     summary = summarise(series, production, config)
     summary.update({
-        "inputs": config.model_dump(mode="json"),
+        "inputs": config.identity(),
+        "physics_version": PHYSICS_VERSION,
         "model": model.model_dump(mode="json"),
         "dt": dt,
         "skin": config.skin_length,
@@ -374,7 +399,8 @@ def run_state_point(
 
     Resumable: ``out_dir/checkpoint.h5`` is written every ``checkpoint_seconds`` and picked up by the
     next call with the same parameters; it is removed once the results are written. Each result file
-    appears atomically, ``summary.json`` last, so its presence means the point is complete.
+    appears atomically, ``summary.json`` last, so its presence means the point is complete; an existing
+    ``summary.json`` is never replaced (``FileExistsError``): a point is finished once.
     """
     out = Path(out_dir)
     checkpoint = out / CHECKPOINT_NAME
@@ -386,6 +412,6 @@ def run_state_point(
     )
     if result.frames:
         io.write_gsd(out / "trajectory.gsd", result.frames, result.diameters, result.masses)
-    io.write_json(out / "summary.json", result.summary)
+    io.write_json(out / "summary.json", result.summary, replace=False)
     checkpoint.unlink(missing_ok=True)
     return result.summary

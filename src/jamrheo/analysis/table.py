@@ -42,15 +42,35 @@ MARK_INCONSISTENT = "inconsistent seeds"
 
 
 def read_table(path: Path) -> list[dict[str, Any]]:
-    """Rows of a CSV or Parquet table as dicts (numbers parsed where they parse)."""
+    """Rows of a CSV or Parquet table as dicts (numbers parsed where they parse).
+
+    A damaged table (a row with missing or extra fields, as a truncated write leaves, or an unreadable Parquet
+    file) is refused with its path and line, never read in part.
+    """
     if not path.exists():
         raise CollapseError(f"{path}: no such results table (run `jamrheo sweep` first)")
+    remedy = "rewrite it from the finished points with `jamrheo sweep CAMPAIGN.toml` (nothing is rerun)"
     if path.suffix == ".parquet":
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
-        return list(pq.read_table(path).to_pylist())
-    with open(path, newline="") as handle:
-        return [{key: _number(value) for key, value in row.items()} for row in csv.DictReader(handle)]
+        try:
+            return list(pq.read_table(path).to_pylist())
+        except (OSError, pa.ArrowException) as error:
+            raise CollapseError(f"{path}: unreadable Parquet table ({error}); {remedy}") from None
+    rows = []
+    try:
+        with open(path, newline="") as handle:
+            reader = csv.DictReader(handle)
+            for row in reader:
+                if None in row or any(value is None for value in row.values()):
+                    raise CollapseError(f"{path}: line {reader.line_num} has {len(row) - (None in row)} of "
+                                        f"{len(reader.fieldnames or [])} fields (a truncated or damaged table); "
+                                        f"{remedy}")
+                rows.append({key: _number(value) for key, value in row.items()})
+    except (UnicodeDecodeError, csv.Error) as error:
+        raise CollapseError(f"{path}: unreadable CSV table ({error}); {remedy}") from None
+    return rows
 
 
 def _number(text: str | None) -> Any:

@@ -35,7 +35,18 @@ from pathlib import Path
 from typing import Any
 
 from jamrheo import io
-from jamrheo.campaign import RESULTS_CSV, SUMMARY, SWEEP_LOCK, SweepReport, load_campaign, lock_is_held, sweep
+from jamrheo.campaign import (
+    RESULTS_CSV,
+    SUMMARY,
+    SWEEP_LOCK,
+    SweepReport,
+    adopt_legacy_jobs,
+    job_state,
+    load_campaign,
+    lock_is_held,
+    sweep,
+    sweep_lock,
+)
 from jamrheo.config import RunConfig
 from jamrheo.reproduce.claims import Claim, ClaimInputs, claims_html, claims_json, claims_markdown, evaluate_claims
 from jamrheo.reproduce.figures import paper_figures
@@ -234,7 +245,8 @@ class _Progress:
         for _, directory in self._points:
             if directory in self._done:
                 continue
-            if (directory / SUMMARY).exists():
+            state, _ = job_state(directory)
+            if state == "done":
                 self._done.add(directory)
                 try:
                     wall = float(json.loads((directory / SUMMARY).read_text()).get("wall_seconds", math.nan))
@@ -242,9 +254,9 @@ class _Progress:
                     wall = math.nan
                 if math.isfinite(wall):
                     self._measured.append((wall, self._estimate[directory]))
-            elif lock_is_held(directory / ".running.lock"):
+            elif state == "running":
                 running += 1
-            elif (directory / "failure.json").exists():
+            elif state == "failed":
                 failed += 1
         return running, failed
 
@@ -452,6 +464,8 @@ def run_reproduction(plan: ReproducePlan, progress: bool = True) -> ReproduceRes
     io.write_json(out_dir / STATE_FILE, state)
 
     campaign = load_campaign(campaign_file)
+    with sweep_lock(campaign.root):  # the progress bar follows the jobs' directories: move legacy jobs first
+        adopt_legacy_jobs(campaign)
     points = [(config, Path(job.path)) for config, job in campaign.jobs()]
     bar = _Progress(points, plan.n_workers, f"reproduce {preset.name}", progress)
     try:

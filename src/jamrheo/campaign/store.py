@@ -1,0 +1,312 @@
+"""A campaign's signac store: one job per state point, found by the point's identity, and the state of each job.
+
+Identity. A point's signac state point is ``RunConfig.identity()``: every parameter resolved (dt, skin,
+sampling interval, stiffness and exponent written out), so that a change of a code default gives other jobs
+instead of silently resuming old checkpoints under new physics. The physics version
+(``config.PHYSICS_VERSION``) is not part of the identity but is recorded in every checkpoint and summary: a
+point computed by another physics version is ``stale``: ``status`` shows it, the results tables leave it out,
+and ``sweep --recompute-stale`` computes it again.
+
+Jobs written by earlier versions of jamrheo (state points with unresolved defaults, or without a field added
+since) are found again: a job whose state point is not in resolved form is matched by the identity of what it
+holds (its summary: the dt, skin and sampling interval it recorded; its checkpoint: the configuration stored
+in it; an empty job: its state point with today's defaults), and ``adopt_legacy_jobs`` (run by ``sweep``
+under its lock) moves it to its resolved state point. A legacy job that matches no point is left alone.
+
+Files of a job: ``checkpoint.h5`` while it runs, then ``timeseries.h5`` and ``summary.json`` (present = done),
+or ``failure.json`` (failed, with the reason); ``.running.lock`` while a process runs it.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import socket
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import ValidationError
+
+from jamrheo import io
+from jamrheo.campaign.locks import RUNNING_LOCK, exclusive_lock, lock_is_held
+from jamrheo.campaign.spec import CampaignConfig, CampaignError, read_campaign_file
+from jamrheo.config import PHYSICS_VERSION, RunConfig
+
+SUMMARY = "summary.json"
+FAILURE = "failure.json"
+CHECKPOINT = "checkpoint.h5"
+#: Results of another physics version go here (in the job's directory) when ``--recompute-stale`` reruns a point.
+SUPERSEDED = "superseded"
+
+
+class CorruptFile(CampaignError):
+    """A file of the store cannot be read; the message names it and says what to do."""
+
+
+def read_json(path: Path, remedy: str) -> dict[str, Any]:
+    """``path`` parsed as a JSON object, or ``CorruptFile`` naming it and the ``remedy``."""
+    try:
+        payload = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        raise CorruptFile(f"{path}: unreadable ({type(error).__name__}: {error}); {remedy}") from None
+    if not isinstance(payload, dict):
+        raise CorruptFile(f"{path}: not a JSON object; {remedy}")
+    return payload
+
+
+SUMMARY_REMEDY = "run the sweep with --retry-failed to compute the point again (or delete the file)"
+
+
+def read_summary(directory: Path) -> dict[str, Any]:
+    return read_json(directory / SUMMARY, SUMMARY_REMEDY)
+
+
+def summary_physics_version(summary: dict[str, Any]) -> int:
+    """The physics version of a summary; summaries written before versions were recorded are version 1."""
+    return int(summary.get("physics_version", 1))
+
+
+def summary_identity(summary: dict[str, Any]) -> dict[str, Any]:
+    """The identity of the run a summary describes, from the dt, skin and sampling interval it recorded (summaries
+    of earlier versions hold the unresolved inputs, so today's defaults must not be used for them)."""
+    recorded = {"dt": summary["dt"], "skin": summary["skin"], "sample_every": summary["sample_every"]}
+    return RunConfig(**{**summary["inputs"], **recorded}).identity()
+
+
+def checkpoint_identity(path: Path) -> tuple[dict[str, Any], int]:
+    """The identity and physics version a checkpoint was written for (format 2, before identities, held the
+    unresolved inputs and was written by physics version 1)."""
+    import h5py
+
+    with h5py.File(path, "r") as handle:
+        stored = json.loads(handle.attrs["config"])
+        version = int(handle.attrs.get("physics_version", 1))
+    return RunConfig(**stored).identity(), version
+
+
+def _identity_key(identity: dict[str, Any]) -> str:
+    return json.dumps(identity, sort_keys=True)
+
+
+def _held_identity(job: Any) -> dict[str, Any] | None:
+    """What a job of a legacy state point holds, as an identity; None when it cannot be told."""
+    directory = Path(job.path)
+    try:
+        if (directory / SUMMARY).exists():
+            return summary_identity(read_summary(directory))
+        if (directory / CHECKPOINT).exists():
+            return checkpoint_identity(directory / CHECKPOINT)[0]
+        return RunConfig(**job.cached_statepoint).identity()
+    except (CampaignError, ValidationError, OSError, KeyError, ValueError, TypeError):
+        return None
+
+
+class _QuietSignac:
+    """signac logs a damaged state point file before raising; the store reports it in one line of its own."""
+
+    def __enter__(self) -> None:
+        self.logger = logging.getLogger("signac")
+        self.level = self.logger.level
+        self.logger.setLevel(logging.CRITICAL)
+
+    def __exit__(self, *_: object) -> None:
+        self.logger.setLevel(self.level)
+
+
+def _legacy_jobs(project: Any) -> dict[str, Any]:
+    """Jobs whose state point is not a resolved identity, keyed by the identity of what they hold."""
+    from signac.errors import JobsCorruptedError
+
+    found = {}
+    for job in project:
+        try:
+            with _QuietSignac():
+                statepoint = dict(job.cached_statepoint)
+        except (JobsCorruptedError, OSError, ValueError):  # reported by ``jobs`` if it is one of the campaign's
+            continue
+        try:
+            canonical = RunConfig(**statepoint).identity() == statepoint
+        except (ValidationError, TypeError):
+            canonical = False
+        if not canonical:
+            held = _held_identity(job)
+            if held is not None:
+                found[_identity_key(held)] = job
+    return found
+
+
+@dataclass
+class Campaign:
+    """A loaded campaign: its file, validated contents and signac store."""
+
+    path: Path
+    config: CampaignConfig
+
+    @property
+    def root(self) -> Path:
+        return (self.path.parent / self.config.workspace).resolve()
+
+    def project(self) -> Any:
+        import signac
+
+        self.root.mkdir(parents=True, exist_ok=True)
+        try:
+            return signac.init_project(str(self.root))
+        except Exception as error:  # signac raises several types for a damaged project file
+            raise CampaignError(f"{self.root}: the signac store cannot be opened ({type(error).__name__}: "
+                                f"{error}); repair or remove its signac.rc / .signac folder") from None
+
+    def jobs(self) -> list[tuple[RunConfig, Any]]:
+        """(resolved config, signac job) of every point, a legacy job standing in for a point it matches."""
+        from signac.errors import JobsCorruptedError
+
+        project = self.project()
+        legacy = _legacy_jobs(project)
+        pairs = []
+        for point in self.config.state_points():
+            resolved = point.resolved()
+            identity = resolved.model_dump(mode="json")
+            job = project.open_job(identity)
+            stand_in = legacy.get(_identity_key(identity))
+            if stand_in is not None and not _holds_anything(Path(job.path)):
+                pairs.append((resolved, stand_in))
+            else:
+                try:
+                    with _QuietSignac():
+                        pairs.append((resolved, job.init()))
+                except (JobsCorruptedError, OSError, ValueError) as error:
+                    raise CorruptFile(f"{job.path}: its signac state point file is damaged ({type(error).__name__}); "
+                                      "delete that directory (the point is computed again)") from None
+        return pairs
+
+
+def _holds_anything(directory: Path) -> bool:
+    return any((directory / name).exists() for name in (SUMMARY, CHECKPOINT, FAILURE))
+
+
+def adopt_legacy_jobs(campaign: Campaign) -> int:
+    """Move every legacy job that matches a point of ``campaign`` to the point's resolved state point; returns how
+    many moved. Run under the sweep lock (nothing else may be writing the store)."""
+    import shutil
+
+    project = campaign.project()
+    legacy = _legacy_jobs(project)
+    moved = 0
+    for point in campaign.config.state_points():
+        identity = point.identity()
+        job = legacy.get(_identity_key(identity))
+        if job is None:
+            continue
+        target = project.open_job(identity)
+        if Path(target.path).exists():
+            if _holds_anything(Path(target.path)):
+                continue  # both hold work: keep the resolved one, leave the legacy job for the user to inspect
+            shutil.rmtree(target.path)
+        job.update_statepoint(identity, overwrite=True)
+        moved += 1
+    return moved
+
+
+def load_campaign(path: Path | str) -> Campaign:
+    """Read and validate ``campaign.toml``; every bad field is reported by name."""
+    path = Path(path)
+    return Campaign(path, read_campaign_file(path))
+
+
+def execute_point(job_dir: str, config_data: dict[str, Any], checkpoint_seconds: float) -> dict[str, Any]:
+    """Run one state point in ``job_dir`` (the Dask task). Resumes from its checkpoint if there is one.
+
+    Returns ``{"status": "done" | "failed" | "busy", ...}``; a blow-up, an unreadable checkpoint or a failed
+    write is recorded in ``failure.json`` and returned, never raised, so the other points go on.
+    """
+    from jamrheo.run import run_state_point
+
+    directory = Path(job_dir)
+    config = RunConfig(**config_data)
+    if (directory / SUMMARY).exists():
+        return {"status": "done", "steps": 0, "job": directory.name}
+    info = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}
+    with exclusive_lock(directory / RUNNING_LOCK, info, wait_seconds=10.0) as taken:
+        if not taken:
+            return {"status": "busy", "job": directory.name}
+        if (directory / SUMMARY).exists():  # finished by another task while this one waited for the lock
+            return {"status": "done", "steps": 0, "job": directory.name}
+        try:
+            summary = run_state_point(config, directory, progress=False, checkpoint_seconds=checkpoint_seconds)
+        except Exception as error:  # any failure of this point is recorded and kept away from the others
+            reason = f"{type(error).__name__}: {error}"
+            try:
+                io.write_json(directory / FAILURE, {
+                    "reason": reason, "traceback": traceback.format_exc(), "time": time.time(), **info,
+                })
+            except OSError:  # the disk is full or gone: the returned reason still reaches the sweep
+                pass
+            return {"status": "failed", "reason": reason, "job": directory.name}
+    return {"status": "done", "steps": summary["steps"], "job": directory.name}
+
+
+PointState = Literal["done", "stale", "running", "pending", "failed"]
+
+
+@dataclass
+class PointStatus:
+    """``state``: done (a summary of this physics version), stale (a summary of another physics version),
+    running, pending (maybe with a checkpoint), failed (its failure, or an unreadable file, in ``detail``)."""
+
+    job_id: str
+    config: RunConfig
+    state: PointState
+    detail: str
+
+
+def job_state(directory: Path) -> tuple[PointState, str]:
+    """The state of one job directory and a one-line detail; never raises for a damaged file."""
+    if (directory / SUMMARY).exists():
+        try:
+            version = summary_physics_version(read_summary(directory))
+        except CorruptFile as error:
+            return "failed", str(error)
+        if version != PHYSICS_VERSION:
+            return "stale", (f"computed by physics version {version}, this is {PHYSICS_VERSION}: left out of the "
+                             "results; sweep --recompute-stale computes it again")
+        return "done", ""
+    if lock_is_held(directory / RUNNING_LOCK):
+        return "running", _running_detail(directory)
+    if (directory / FAILURE).exists():
+        try:
+            return "failed", str(read_json(directory / FAILURE, "")["reason"])
+        except (CorruptFile, KeyError):
+            return "failed", f"{directory / FAILURE} is unreadable; --retry-failed reruns the point"
+    if (directory / CHECKPOINT).exists():
+        return "pending", _checkpoint_detail(directory / CHECKPOINT)
+    return "pending", ""
+
+
+def point_statuses(campaign: Campaign) -> list[PointStatus]:
+    return [PointStatus(job.id, config, *job_state(Path(job.path))) for config, job in campaign.jobs()]
+
+
+def _running_detail(directory: Path) -> str:
+    try:
+        info = json.loads((directory / RUNNING_LOCK).read_text())
+        return f"pid {info['pid']} on {info['host']}"
+    except (OSError, ValueError, KeyError):
+        return ""
+
+
+def _checkpoint_detail(path: Path) -> str:
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as handle:
+            step = int(handle.attrs["step"])
+            version = int(handle.attrs.get("physics_version", 1))
+    except (OSError, KeyError, ValueError):
+        return f"{path} is unreadable: the sweep will fail the point; --retry-failed starts it again from scratch"
+    if version != PHYSICS_VERSION:
+        return f"checkpoint of physics version {version} (this is {PHYSICS_VERSION}): --recompute-stale discards it"
+    return f"checkpoint at step {step}"

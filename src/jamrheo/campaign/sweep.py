@@ -1,0 +1,233 @@
+"""The sweep: every unfinished point of a campaign run as a Dask task, longest first, with one progress bar.
+
+Faults it survives (tests/test_campaign.py, tests/test_fault_injection.py): a killed worker (its point resumes
+from its checkpoint, resubmitted up to MAX_RESUBMITS times beyond Dask's own retries), a duplicate task (the
+point's lock and summary are checked again), a lost scheduler (one line, exit 2, a rerun resumes), a point that
+fails (recorded, the others go on), a damaged file (reported by name, the point failed, ``--retry-failed``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from jamrheo.campaign.locks import RUNNING_LOCK, lock_is_held, sweep_lock
+from jamrheo.campaign.results import write_results
+from jamrheo.campaign.spec import CampaignError, point_cost
+from jamrheo.campaign.store import (
+    CHECKPOINT,
+    FAILURE,
+    SUMMARY,
+    SUPERSEDED,
+    Campaign,
+    adopt_legacy_jobs,
+    checkpoint_identity,
+    execute_point,
+    job_state,
+    point_statuses,
+    read_summary,
+    summary_physics_version,
+)
+from jamrheo.config import PHYSICS_VERSION, RunConfig
+
+
+class SchedulerLost(ConnectionError):
+    """The client lost its Dask scheduler in the middle of a sweep (its tasks were cancelled, not failed)."""
+
+
+@dataclass
+class SweepReport:
+    ran: int
+    done: int
+    failed: list[str]
+    skipped_failed: int
+    results: Path
+    skipped_stale: int = 0
+
+
+def sweep(
+    campaign: Campaign,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    retry_failed: bool = False,
+    progress: bool = True,
+    recompute_stale: bool = False,
+) -> SweepReport:
+    """Run every point of ``campaign`` that is not finished, longest first, on Dask; write the results table.
+
+    ``scheduler``: address of an existing Dask scheduler (``tcp://host:port``); default: a
+    ``LocalCluster`` of ``workers`` single-threaded processes (default: one per core). ``retry_failed``: rerun
+    failed points (and points with an unreadable summary) from scratch. ``recompute_stale``: rerun points computed
+    by another physics version, their old results moved to ``superseded/physics-vN/`` in the job's directory.
+    Jobs of earlier jamrheo versions are first moved to their resolved state points (``store.adopt_legacy_jobs``).
+    """
+    from dask.distributed import Client, LocalCluster
+
+    root = campaign.root
+    with sweep_lock(root):
+        adopt_legacy_jobs(campaign)
+        todo = []
+        skipped_failed = skipped_stale = 0
+        for config, job in campaign.jobs():
+            directory = Path(job.path)
+            state, _ = job_state(directory)
+            if state == "done":
+                continue
+            if state == "stale":
+                if not recompute_stale:
+                    skipped_stale += 1
+                    continue
+                _supersede(directory)
+            elif state == "failed":
+                if not retry_failed:
+                    skipped_failed += 1
+                    continue
+                _set_aside_for_retry(directory)
+            elif recompute_stale and _checkpoint_is_stale(directory):
+                (directory / CHECKPOINT).unlink()
+            todo.append((config, directory))
+        todo.sort(key=lambda item: point_cost(item[0]), reverse=True)
+        failed: list[str] = []
+        if todo:
+            # dask's logging config gives some distributed.* loggers levels of their own: quiet each of them
+            distributed_logs = [logging.getLogger(name) for name in ("distributed", "distributed.client",
+                                                                     "distributed.core", "distributed.comm")]
+            log_levels = [log.level for log in distributed_logs]
+            if scheduler is not None:
+                try:
+                    client = Client(scheduler, timeout="30s")
+                except (OSError, TimeoutError) as error:
+                    raise CampaignError(f"--scheduler: cannot reach the Dask scheduler at {scheduler} "
+                                        f"({type(error).__name__}); is it running?") from None
+                # a remote scheduler that goes away makes the client log a traceback per reconnection attempt;
+                # the sweep reports the loss itself, in one line (SchedulerLost below)
+                for log in distributed_logs:
+                    log.setLevel(logging.CRITICAL)
+                cluster = None
+            else:
+                cluster = LocalCluster(
+                    n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                    # the scheduler serves HTTP even without a dashboard; a free port (":0") keeps two sweeps on
+                    # one machine from warning about port 8787
+                    dashboard_address=":0", silence_logs=40,
+                )
+                client = Client(cluster)
+            try:
+                failed = _run_points(client, todo, campaign.config.checkpoint_seconds, progress)
+            except SchedulerLost:
+                raise CampaignError(
+                    f"lost the connection to the Dask scheduler{' at ' + scheduler if scheduler else ''}: finished "
+                    "points are kept and unfinished ones resume from their checkpoints; run the same command again"
+                ) from None
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+                for log, level in zip(distributed_logs, log_levels, strict=True):
+                    log.setLevel(level)
+        results = write_results(campaign)
+    done = sum(1 for status in point_statuses(campaign) if status.state == "done")
+    return SweepReport(len(todo), done, failed, skipped_failed, results, skipped_stale)
+
+
+def _supersede(directory: Path) -> None:
+    """Move a stale point's results out of the way (kept, not deleted) so that it is computed again."""
+    version = summary_physics_version(read_summary(directory))
+    target = directory / SUPERSEDED / f"physics-v{version}"
+    target.mkdir(parents=True, exist_ok=True)
+    for name in (SUMMARY, "timeseries.h5", "trajectory.gsd", CHECKPOINT, FAILURE):
+        if (directory / name).exists():
+            os.replace(directory / name, target / name)
+
+
+def _set_aside_for_retry(directory: Path) -> None:
+    """Clear a failed point for a rerun from scratch; an unreadable summary is kept under another name."""
+    if (directory / SUMMARY).exists():
+        os.replace(directory / SUMMARY, directory / f"{SUMMARY}.unreadable-{int(time.time())}")
+    (directory / FAILURE).unlink(missing_ok=True)
+    (directory / CHECKPOINT).unlink(missing_ok=True)
+
+
+def _checkpoint_is_stale(directory: Path) -> bool:
+    if not (directory / CHECKPOINT).exists():
+        return False
+    try:
+        return checkpoint_identity(directory / CHECKPOINT)[1] != PHYSICS_VERSION
+    except (OSError, KeyError, ValueError):
+        return False
+
+
+def task_key(job_directory: Path) -> str:
+    """Dask key of a point's task: its job id and its store, so that two campaigns with identical state points
+    (same job ids) sharing one scheduler never have their tasks taken for one another."""
+    store = hashlib.sha1(str(job_directory.resolve().parent).encode()).hexdigest()[:12]
+    return f"jamrheo-point-{store}-{job_directory.name}"
+
+
+#: How often a point whose worker died (Dask's KilledWorker, after its allowed failures) is submitted again:
+#: it resumes from its checkpoint, so a resubmission costs at most checkpoint_seconds of work.
+MAX_RESUBMITS = 3
+
+
+def _run_points(
+    client: Any, todo: list[tuple[RunConfig, Path]], checkpoint_seconds: float, progress: bool
+) -> list[str]:
+    from dask.distributed import KilledWorker, as_completed
+    from distributed.client import FutureCancelledError
+    from tqdm import tqdm
+
+    total_cost = sum(point_cost(config) for config, _ in todo)
+    futures: dict[Any, tuple[RunConfig, Path, int]] = {}
+
+    def submit(config: RunConfig, directory: Path, attempt: int, priority: int) -> Any:
+        key = task_key(directory) + (f"-resubmit-{attempt}" if attempt else "")
+        future = client.submit(execute_point, str(directory), config.model_dump(mode="json"), checkpoint_seconds,
+                               key=key, pure=False, priority=priority)
+        futures[future] = (config, directory, attempt)
+        return future
+
+    for rank, (config, directory) in enumerate(todo):
+        submit(config, directory, 0, len(todo) - rank)
+    failed = []
+    done_cost = 0.0
+    start = time.monotonic()
+    completed = as_completed(list(futures))
+    with tqdm(total=len(todo), unit="point", disable=not progress, desc="sweep") as bar:
+        for future in completed:
+            config, directory, attempt = futures.pop(future)
+            try:
+                outcome = future.result()
+            except FutureCancelledError:
+                if client.status != "running":  # the scheduler is gone: every task is cancelled, none failed
+                    raise SchedulerLost from None
+                outcome = {"status": "failed", "reason": "its task was cancelled"}
+            except KilledWorker as error:  # its worker died too often: not a failure of the point itself
+                if attempt < MAX_RESUBMITS:
+                    print(f"resubmitted (its worker died; it resumes from its checkpoint): {config.model} "
+                          f"phi={config.phi} rate={config.rate:g} seed={config.seed}", file=sys.stderr)
+                    completed.add(submit(config, directory, attempt + 1, 0))
+                    continue
+                outcome = {"status": "failed", "reason": f"KilledWorker {MAX_RESUBMITS + 1} times: {error}"}
+            except Exception as error:  # the task itself died in another way
+                outcome = {"status": "failed", "reason": f"{type(error).__name__}: {error}"}
+            if outcome["status"] == "busy":
+                print(f"skipped (another process is running it): {config.model} phi={config.phi} "
+                      f"rate={config.rate:g} seed={config.seed}", file=sys.stderr)
+            elif outcome["status"] != "done":
+                failed.append(f"{config.model} phi={config.phi} rate={config.rate:g} seed={config.seed}: "
+                              f"{outcome.get('reason', outcome['status'])}")
+            done_cost += point_cost(config)
+            elapsed = time.monotonic() - start
+            remaining = (total_cost - done_cost) / (done_cost / elapsed) if done_cost > 0 else float("nan")
+            running = sum(1 for _, directory in todo if lock_is_held(directory / RUNNING_LOCK))
+            bar.set_postfix_str(
+                f"running {running}, failed {len(failed)}, ETA {remaining / 60:.1f} min at the measured speed"
+            )
+            bar.update(1)
+    return failed

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
 #: Contact-law presets of Hatano's paper: exponent alpha and stiffness k of F = k delta**alpha.
 MODEL_PRESETS: dict[str, dict[str, float]] = {
@@ -26,6 +26,8 @@ PHYSICS_VERSION = 1
 
 #: Upper bound of the volume fraction for random initial placement followed by FIRE relaxation.
 PHI_MAX = 0.74
+#: The same for disks (area fraction): 2D bidisperse disks jam near 0.84.
+PHI_MAX_2D = 0.90
 
 #: Steps per smallest binary contact time in the default time step.
 STEPS_PER_CONTACT = 50
@@ -39,11 +41,35 @@ DEFAULT_MAX_STRAIN_FACTOR = 4.0
 MIN_PRODUCTION_SAMPLES = 8
 
 
+#: Steps per single-contact relaxation time drag / k_eff in the default time step of overdamped dynamics.
+STEPS_PER_RELAXATION = 20
+
+#: Diameters of the two species [d]: Hatano's 3D mixture (ratio 1 : 0.7) and Olsson–Teitel's 2D one (1.4 : 1).
+DEFAULT_DIAMETERS = {3: (1.0, 0.7), 2: (1.0, 1.0 / 1.4)}
+
+#: The x length [d] of a 2D box: the disks lie in the y-z plane at x = 0, and this length is never used.
+PLANE_THICKNESS = 1.0
+
+
+def check_phi_for_dimension(phi: float, dimension: int) -> float:
+    """``phi`` if it is below the packing limit of spheres (dim 3: PHI_MAX) or disks (dim 2: PHI_MAX_2D)."""
+    if dimension == 3 and phi >= PHI_MAX:
+        raise ValueError(f"must be less than {PHI_MAX} for spheres (dim 3; up to {PHI_MAX_2D} for disks, dim 2)")
+    return phi
+
+
 def box_lengths(
-    n: int, phi: float, diameters: tuple[float, float], large_fraction: float, box_aspect: tuple[float, float, float]
+    n: int, phi: float, diameters: tuple[float, float], large_fraction: float, box_aspect: tuple[float, float, float],
+    dimension: int = 3,
 ) -> tuple[float, float, float]:
-    """Box lengths [d] of ``n`` bidisperse spheres (the first round(large_fraction n) large) at volume fraction phi."""
+    """Box lengths [d] of ``n`` bidisperse particles (the first round(large_fraction n) large) at volume fraction
+    phi (3D spheres) or area fraction phi (2D disks in the y-z plane: Lx = PLANE_THICKNESS, Ly Lz from the y and z
+    entries of ``box_aspect``)."""
     n_large = round(large_fraction * n)
+    if dimension == 2:
+        solid = math.pi / 4.0 * (n_large * diameters[0] ** 2 + (n - n_large) * diameters[1] ** 2)
+        scale = (solid / phi / (box_aspect[1] * box_aspect[2])) ** 0.5
+        return (PLANE_THICKNESS, box_aspect[1] * scale, box_aspect[2] * scale)
     solid = math.pi / 6.0 * (n_large * diameters[0] ** 3 + (n - n_large) * diameters[1] ** 3)
     scale = (solid / phi / math.prod(box_aspect)) ** (1.0 / 3.0)
     return (box_aspect[0] * scale, box_aspect[1] * scale, box_aspect[2] * scale)
@@ -100,8 +126,13 @@ class RunConfig(BaseModel):
 
     Attributes (units in brackets):
         model: "linear" or "hertz" preset; ``stiffness`` / ``exponent`` override the preset.
-        damping: zeta [M / time], >= 0.
-        phi: volume fraction (pi/6) sum d_i**3 / V, 0 < phi < 0.74.
+        damping: zeta [M / time], >= 0: the pair dashpot of inertial dynamics.
+        dynamics: "inertial" (SLLOD, masses, pair dashpot; Hatano) or "overdamped" (massless particles with a
+            drag ``drag`` against the affine flow and no pair dashpot; Olsson and Teitel); docs/conventions.md.
+        dim: 3 (spheres) or 2 (disks in the y-z plane; default diameters 1 and 1/1.4, Olsson–Teitel's).
+        drag: ζ_b [force time / d] of overdamped dynamics, > 0, default 1; only with dynamics "overdamped".
+        phi: volume fraction (pi/6) sum d_i**3 / V, 0 < phi < 0.74 (2D: area fraction (pi/4) sum d_i**2 / A,
+            0 < phi < 0.9).
         rate: shear rate gamma [1 / time], > 0; flow along y, gradient along z.
         strain: production strain averaged over, > 0 (the minimum when ``target_error`` is set).
         target_error: if set, production is extended beyond ``strain`` until the relative standard error of
@@ -112,14 +143,15 @@ class RunConfig(BaseModel):
         transient: strain sheared first and discarded, >= 0.
         n: number of particles, >= 2.
         seed: seed of the random initial placement, >= 0.
-        dt: time step [time]; default: smallest binary contact time / 50 (see ``default_dt``).
+        dt: time step [time]; default: smallest binary contact time / 50 (inertial) or the single-contact
+            relaxation time drag / k_eff / 20 (overdamped); see ``default_dt``.
         skin: Verlet skin [d]; default 0.1.
         sample_every: steps between samples; default: production steps / 20000, at least 1.
         snapshots: configurations written to ``trajectory.gsd``, evenly over the production run of ``strain``
             (not over an extension beyond it).
-        diameters: the two diameters [d]; large_fraction: number fraction of the first.
-        masses follow m = (d / d_large)**3 [M].
-        box_aspect: Lx : Ly : Lz (cubic by default).
+        diameters: the two diameters [d] (default DEFAULT_DIAMETERS[dim]); large_fraction: number fraction of
+        the first. Masses follow m = (d / d_large)**dim [M] (inertial dynamics only).
+        box_aspect: Lx : Ly : Lz (cubic by default; 2D uses Ly : Lz).
         max_overlap: overlap [d] beyond which the run is stopped as blown up (default 0.35, half the
             small diameter).
     """
@@ -127,10 +159,13 @@ class RunConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     model: Literal["linear", "hertz"] = "linear"
+    dynamics: Literal["inertial", "overdamped"] = "inertial"
+    dim: Literal[2, 3] = 3
+    drag: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | None = None
     stiffness: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | None = None
     exponent: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] | None = None
     damping: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 1.0
-    phi: Annotated[float, Field(gt=0.0, lt=PHI_MAX, allow_inf_nan=False)] = 0.62
+    phi: Annotated[float, Field(gt=0.0, lt=PHI_MAX_2D, allow_inf_nan=False)] = 0.62
     rate: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] = 1.0e-3
     strain: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] = 2.0
     target_error: Annotated[float, Field(gt=0.0, lt=1.0, allow_inf_nan=False)] | None = None
@@ -153,8 +188,28 @@ class RunConfig(BaseModel):
         Annotated[float, Field(gt=0.0, allow_inf_nan=False)],
     ] = (1.0, 1.0, 1.0)
 
+    @field_validator("phi")
+    @classmethod
+    def _phi_for_dimension(cls, phi: float, info: ValidationInfo) -> float:
+        return check_phi_for_dimension(phi, info.data.get("dim", 3))
+
+    @model_validator(mode="before")
+    @classmethod
+    def _diameters_for_dimension(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("diameters") is None and data.get("dim", 3) in DEFAULT_DIAMETERS:
+            data = {**data, "diameters": DEFAULT_DIAMETERS[data.get("dim", 3)]}
+        return data
+
     @model_validator(mode="after")
     def _consistent(self) -> RunConfig:
+        if self.dynamics == "overdamped" and "damping" in self.model_fields_set and self.damping != 0.0:
+            raise ValueError("damping: the pair dashpot of inertial dynamics; overdamped dynamics has none, its "
+                             "dissipation is the drag against the affine flow: give drag (zeta_b) instead")
+        if self.dynamics == "inertial" and self.drag is not None:
+            raise ValueError("drag: the reservoir drag of overdamped dynamics; inertial dynamics dissipates through "
+                             "the pair dashpot (damping): drop drag or set dynamics to overdamped")
+        if self.dim == 2 and self.snapshots > 0:
+            raise ValueError("snapshots: GSD trajectories are written for 3D systems only (dim = 3)")
         if self.diameters[0] < self.diameters[1]:
             raise ValueError("diameters: the first (large) diameter must be >= the second")
         if self.max_strain is not None:
@@ -167,7 +222,8 @@ class RunConfig(BaseModel):
             raise ValueError(f"strain: the production run gives {samples} samples (at least {MIN_PRODUCTION_SAMPLES} "
                              "needed): increase strain or decrease sample_every")
         # the minimum image of a pair within the neighbour cutoff (<= largest diameter + skin) must be unique
-        shortest = min(box_lengths(self.n, self.phi, self.diameters, self.large_fraction, self.box_aspect))
+        lengths = box_lengths(self.n, self.phi, self.diameters, self.large_fraction, self.box_aspect, self.dim)
+        shortest = min(lengths if self.dim == 3 else lengths[1:])  # a 2D box has no x extent to speak of
         smallest_allowed = 2.0 * (self.diameters[0] + self.skin_length)
         if shortest < smallest_allowed:
             raise ValueError(
@@ -178,7 +234,8 @@ class RunConfig(BaseModel):
 
     @property
     def contact_model(self) -> ContactModel:
-        base = ContactModel.preset(self.model, damping=self.damping)
+        """The pair law; overdamped dynamics has no pair dashpot (damping 0)."""
+        base = ContactModel.preset(self.model, damping=self.damping if self.dynamics == "inertial" else 0.0)
         overrides = {key: value for key, value in (("stiffness", self.stiffness), ("exponent", self.exponent))
                      if value is not None and value != getattr(base, key)}
         if overrides:
@@ -192,7 +249,8 @@ class RunConfig(BaseModel):
         contact = self.contact_model
         return self.model_copy(update={
             "dt": self.time_step, "skin": self.skin_length, "sample_every": self.sampling_interval,
-            "stiffness": contact.stiffness, "exponent": contact.exponent,
+            "stiffness": contact.stiffness, "exponent": contact.exponent, "drag": self.drag_coefficient,
+            "damping": contact.damping,
         })
 
     def identity(self) -> dict[str, Any]:
@@ -200,13 +258,28 @@ class RunConfig(BaseModel):
         return self.resolved().model_dump(mode="json")
 
     @property
+    def drag_coefficient(self) -> float | None:
+        """ζ_b of overdamped dynamics (default 1); None for inertial dynamics."""
+        if self.dynamics == "inertial":
+            return None
+        return self.drag if self.drag is not None else 1.0
+
+    @property
     def masses(self) -> tuple[float, float]:
-        return (1.0, (self.diameters[1] / self.diameters[0]) ** 3)
+        return (1.0, (self.diameters[1] / self.diameters[0]) ** self.dim)
 
     def default_dt(self) -> float:
-        """Smallest binary contact time (two small particles) / STEPS_PER_CONTACT."""
+        """Inertial: smallest binary contact time (two small particles) / STEPS_PER_CONTACT. Overdamped: the
+        relaxation time drag / k_eff of one contact (k_eff linearised at REFERENCE_OVERLAP) / STEPS_PER_RELAXATION.
+        Explicit Euler needs dt lambda_max < 2, and Gershgorin bounds lambda_max <= 2 z k_eff / drag for z contacts
+        of a particle, so this dt is stable below z = STEPS_PER_RELAXATION contacts of stiffness k_eff;
+        tests/test_overdamped.py checks the convergence in dt."""
+        contact = self.contact_model
+        if self.dynamics == "overdamped":
+            stiffness = contact.exponent * contact.stiffness * REFERENCE_OVERLAP ** (contact.exponent - 1.0)
+            return float(self.drag_coefficient or 1.0) / stiffness / STEPS_PER_RELAXATION
         reduced_mass = 0.5 * self.masses[1]
-        return self.contact_model.contact_time(reduced_mass) / STEPS_PER_CONTACT
+        return contact.contact_time(reduced_mass) / STEPS_PER_CONTACT
 
     @property
     def time_step(self) -> float:

@@ -16,7 +16,10 @@ from jamrheo.config import ContactModel, box_lengths
 from jamrheo.kernels import STATUS_OK
 from jamrheo.kernels import contacts as _contacts
 from jamrheo.kernels import fire as _fire
+from jamrheo.kernels import geometry as _geometry
 from jamrheo.kernels import neighbours as _neighbours
+from jamrheo.kernels import overdamped as _overdamped
+from jamrheo.kernels import samples as _samples
 from jamrheo.kernels import sllod as _sllod
 
 FloatArray = NDArray[np.float64]
@@ -28,19 +31,25 @@ class SimulationError(RuntimeError):
 
 @dataclass
 class ParticleSystem:
-    """Spheres in a periodic box.
+    """Spheres (3D) or disks (2D) in a periodic box.
+
+    A 2D system lives in the y-z plane (flow y, gradient z) with every x = 0, so that the 3D kernels run it
+    unchanged (as HOOMD-blue runs 2D systems in its 3D code with z = 0): its x forces and velocities stay
+    zero, its x box length (1 d) is never used, and its stresses are per area.
 
     Attributes:
-        positions: (N, 3) [d], inside [-L/2, L/2) per axis.
+        positions: (N, 3) [d], inside [-L/2, L/2) per axis (x = 0 in 2D).
         diameters: (N,) [d].
         masses: (N,) [M].
         box: (3,) box lengths Lx, Ly, Lz [d].
+        dimension: 3, or 2 for disks in the y-z plane.
     """
 
     positions: FloatArray
     diameters: FloatArray
     masses: FloatArray
     box: FloatArray
+    dimension: int = 3
 
     @property
     def n(self) -> int:
@@ -48,11 +57,15 @@ class ParticleSystem:
 
     @property
     def volume(self) -> float:
-        return float(np.prod(self.box))
+        """Volume Lx Ly Lz [d^3] in 3D, area Ly Lz [d^2] in 2D: what stresses are per."""
+        return float(np.prod(self.box)) if self.dimension == 3 else float(self.box[1] * self.box[2])
 
     @property
     def volume_fraction(self) -> float:
-        return float(math.pi / 6.0 * np.sum(self.diameters**3) / self.volume)
+        """Volume fraction (pi/6) sum d^3 / V in 3D, area fraction (pi/4) sum d^2 / A in 2D."""
+        if self.dimension == 3:
+            return float(math.pi / 6.0 * np.sum(self.diameters**3) / self.volume)
+        return float(math.pi / 4.0 * np.sum(self.diameters**2) / self.volume)
 
 
 def bidisperse_system(
@@ -62,21 +75,25 @@ def bidisperse_system(
     diameters: tuple[float, float] = (1.0, 0.7),
     large_fraction: float = 0.5,
     box_aspect: tuple[float, float, float] = (1.0, 1.0, 1.0),
+    dimension: int = 3,
 ) -> ParticleSystem:
-    """Random (overlapping) placement of a bidisperse mixture at volume fraction ``phi``.
+    """Random (overlapping) placement of a bidisperse mixture at volume (2D: area) fraction ``phi``.
 
-    The first ``round(large_fraction * n)`` particles are large; masses are (d / d_large)**3, so the
-    large mass is 1. The box has the shape ``box_aspect`` and the volume that gives exactly ``phi``.
-    Deterministic for a given ``seed`` (numpy's PCG64).
+    The first ``round(large_fraction * n)`` particles are large; masses are (d / d_large)**dimension, so the
+    large mass is 1. The box has the shape ``box_aspect`` (2D: its y and z entries) and the volume (area) that
+    gives exactly ``phi``. Deterministic for a given ``seed`` (numpy's PCG64); in 2D the x coordinates are 0.
     """
     n_large = round(large_fraction * n)
     particle_diameters = np.full(n, diameters[1])
     particle_diameters[:n_large] = diameters[0]
-    masses = (particle_diameters / diameters[0]) ** 3
-    box = np.array(box_lengths(n, phi, diameters, large_fraction, box_aspect))
+    masses = (particle_diameters / diameters[0]) ** dimension
+    box = np.array(box_lengths(n, phi, diameters, large_fraction, box_aspect, dimension))
     rng = np.random.default_rng(seed)
     positions = (rng.random((n, 3)) - 0.5) * box
-    return ParticleSystem(positions=positions, diameters=particle_diameters, masses=masses, box=box)
+    if dimension == 2:
+        positions[:, 0] = 0.0
+    return ParticleSystem(positions=positions, diameters=particle_diameters, masses=masses, box=box,
+                          dimension=dimension)
 
 
 @dataclass
@@ -128,9 +145,16 @@ SAMPLE_COLUMNS = (
 )
 
 
+DYNAMICS = ("inertial", "overdamped")
+
+
 @dataclass
 class ShearSimulation:
-    """SLLOD shear of a particle system under Lees–Edwards boundaries.
+    """Shear of a particle system under Lees–Edwards boundaries: SLLOD (inertial) or overdamped dynamics.
+
+    ``dynamics="inertial"``: SLLOD with the pair law's dashpot (``kernels.sllod``). ``"overdamped"``: massless
+    particles with a drag ``drag`` = ζ_b against the affine flow and no pair dashpot (``kernels.overdamped``;
+    the model's damping must be 0). The two share the contact, neighbour-list and geometry kernels.
 
     Attributes:
         system: particles (positions are updated in place).
@@ -138,8 +162,10 @@ class ShearSimulation:
         shear_rate: gamma [1/time] >= 0; strain = gamma * dt * step.
         dt: time step [time].
         skin: Verlet skin [d].
-        velocities: peculiar velocities [d/time], zero unless given.
+        velocities: peculiar velocities [d/time]; inertial: zero unless given; overdamped: F / ζ_b, always.
         step: global step index of the current state.
+        dynamics: "inertial" or "overdamped".
+        drag: ζ_b [force time / d] of the overdamped dynamics.
     """
 
     system: ParticleSystem
@@ -149,16 +175,25 @@ class ShearSimulation:
     skin: float
     velocities: FloatArray | None = None
     step: int = 0
+    dynamics: str = "inertial"
+    drag: float = 1.0
     forces: FloatArray = field(init=False)
     n_rebuilds: int = field(init=False, default=0)
 
     def __post_init__(self) -> None:
+        if self.dynamics not in DYNAMICS:
+            raise ValueError(f"dynamics: must be one of {', '.join(DYNAMICS)} (got {self.dynamics!r})")
+        if self.dynamics == "overdamped" and self.model.damping != 0.0:
+            raise ValueError("model: overdamped dynamics has no pair dashpot; give a model with damping 0 "
+                             f"(got {self.model.damping}); the drag is ζ_b = drag")
         if self.velocities is None:
             self.velocities = np.zeros_like(self.system.positions)
         self._displacement = np.zeros_like(self.system.positions)
         self.forces = np.zeros_like(self.system.positions)
         self._rebuild()
         self._compute_forces()
+        if self.dynamics == "overdamped":
+            self.velocities[:] = self.forces / self.drag
 
     @property
     def strain(self) -> float:
@@ -167,7 +202,7 @@ class ShearSimulation:
     @property
     def shear_offset(self) -> float:
         """Lees–Edwards offset [d] of the image above, in [-Ly/2, Ly/2)."""
-        return float(_sllod.shear_offset_at(self.strain, self.system.box))
+        return float(_geometry.shear_offset_at(self.strain, self.system.box))
 
     @property
     def peculiar_velocities(self) -> FloatArray:
@@ -215,21 +250,32 @@ class ShearSimulation:
         """Advance ``n_steps`` in one compiled call; return the samples taken (rows of SAMPLE_COLUMNS).
 
         A sample is taken after every step whose global index is a multiple of ``sample_every``
-        (0: none). Stresses are per volume [force/d**2], energies total [M d**2/time**2].
+        (0: none). Stresses are per volume [force/d**2] (2D: per area [force/d]), energies total
+        [M d**2/time**2]; overdamped: no kinetic stress, "kinetic energy" (1/2) sum |c|^2 with unit masses.
         """
         if n_steps < 0:
             raise ValueError(f"n_steps: must be >= 0 (got {n_steps})")
         capacity = 0
         if sample_every > 0:
             capacity = (self.step + n_steps) // sample_every - self.step // sample_every
-        samples = np.zeros((capacity, _sllod.N_COLUMNS))
-        start, index, strain_at_build, rebuilds, n_samples, steps_done, status = _sllod.advance(
-            self.system.positions, self.peculiar_velocities, self.forces, self.system.masses,
-            self.system.diameters, self.system.box, self.shear_rate, self.dt, self.step, n_steps,
-            sample_every if sample_every > 0 else n_steps + self.step + 1, samples,
-            self._start, self._index, self._displacement, self._strain_at_build, self.skin,
-            self.model.stiffness, self.model.exponent, self.model.exponent_code, self.model.damping,
-        )
+        samples = np.zeros((capacity, _samples.N_COLUMNS))
+        every = sample_every if sample_every > 0 else n_steps + self.step + 1
+        system, model = self.system, self.model
+        if self.dynamics == "inertial":
+            outcome = _sllod.advance(
+                system.positions, self.peculiar_velocities, self.forces, system.masses, system.diameters,
+                system.box, self.shear_rate, self.dt, self.step, n_steps, every, samples, self._start,
+                self._index, self._displacement, self._strain_at_build, self.skin, model.stiffness, model.exponent,
+                model.exponent_code, model.damping, system.volume,
+            )
+        else:
+            outcome = _overdamped.advance(
+                system.positions, self.peculiar_velocities, self.forces, system.diameters, system.box,
+                self.shear_rate, self.dt, self.step, n_steps, every, samples, self._start, self._index,
+                self._displacement, self._strain_at_build, self.skin, model.stiffness, model.exponent,
+                model.exponent_code, self.drag, system.volume,
+            )
+        start, index, strain_at_build, rebuilds, n_samples, steps_done, status = outcome
         self._start, self._index, self._strain_at_build = start, index, float(strain_at_build)
         self.n_rebuilds += int(rebuilds)
         self.step += int(steps_done)
@@ -271,8 +317,11 @@ class ShearSimulation:
             np.zeros_like(self.forces), virial, switching_window=False
         )
         c = self.peculiar_velocities
-        kinetic = np.einsum("i,ia,ib->ab", self.system.masses, c, c)
-        stress = (kinetic + virial) / self.system.volume
+        inertial = self.dynamics == "inertial"
+        kinetic = np.einsum("i,ia,ib->ab", self.system.masses if inertial else np.ones(self.system.n), c, c)
+        stress = ((kinetic if inertial else 0.0) + virial) / self.system.volume
+        if not inertial:
+            dissipation = float(self.drag * np.sum(c * c))
         return {
             "p_xx": float(stress[0, 0]), "p_yy": float(stress[1, 1]), "p_zz": float(stress[2, 2]),
             "p_yz": float(stress[1, 2]), "kinetic_energy": float(0.5 * np.trace(kinetic)),

@@ -56,16 +56,24 @@ class StatePointResult:
     frames: list[dict[str, Any]]
 
 
-def derived_series(samples: NDArray[np.float64], n: int, volume: float, rate: float) -> dict[str, NDArray]:
-    """Observables per sample from the raw sample table (columns SAMPLE_COLUMNS)."""
+def derived_series(
+    samples: NDArray[np.float64], n: int, volume: float, rate: float, dimension: int = 3
+) -> dict[str, NDArray]:
+    """Observables per sample from the raw sample table (columns SAMPLE_COLUMNS).
+
+    ``volume`` is the volume (2D: the area) the stresses are per. ``temperature`` is 2 KE / (dimension N): the
+    kinetic temperature of inertial dynamics, and for overdamped dynamics (massless) the non-affine velocity
+    variance per component <|c|^2> / dimension [d^2/time^2] (the kernel's KE has unit masses there).
+    """
     raw = {name: samples[:, column] for column, name in enumerate(SAMPLE_COLUMNS)}
     shear_stress = -raw["p_yz"]
+    diagonal = raw["p_yy"] + raw["p_zz"] + (raw["p_xx"] if dimension == 3 else 0.0)
     return {
         **raw,
         "shear_stress": shear_stress,
         "pressure_zz": raw["p_zz"],
-        "pressure": (raw["p_xx"] + raw["p_yy"] + raw["p_zz"]) / 3.0,
-        "temperature": 2.0 * raw["kinetic_energy"] / (3.0 * n),
+        "pressure": diagonal / dimension,
+        "temperature": 2.0 * raw["kinetic_energy"] / (dimension * n),
         "coordination": 2.0 * raw["contacts"] / n,
         "power_input": shear_stress * rate * volume,
     }
@@ -141,7 +149,7 @@ def extended_production_steps(
     cap = config.max_production_steps
     if config.target_error is None or production_steps >= cap:
         return None
-    series = derived_series(samples, config.n, volume, config.rate)
+    series = derived_series(samples, config.n, volume, config.rate, config.dim)
     production = series["step"] > config.transient_steps
     factor = 1.0
     for name in TARGET_OBSERVABLES:
@@ -176,12 +184,13 @@ class CheckpointError(ValueError):
 
 def _placed_system(config: RunConfig) -> ParticleSystem:
     return bidisperse_system(
-        config.n, config.phi, config.seed, config.diameters, config.large_fraction, config.box_aspect
+        config.n, config.phi, config.seed, config.diameters, config.large_fraction, config.box_aspect, config.dim
     )
 
 
 def _shear(config: RunConfig, system: ParticleSystem) -> ShearSimulation:
-    return ShearSimulation(system, config.contact_model, config.rate, config.time_step, config.skin_length)
+    return ShearSimulation(system, config.contact_model, config.rate, config.time_step, config.skin_length,
+                           dynamics=config.dynamics, drag=config.drag_coefficient or 1.0)
 
 
 def _start(config: RunConfig) -> _Progress:
@@ -339,7 +348,7 @@ def simulate_state_point(
             bar.refresh()
 
     samples = _all_samples(state.chunks)
-    series = derived_series(samples, config.n, system.volume, config.rate)
+    series = derived_series(samples, config.n, system.volume, config.rate, config.dim)
     series["time"] = series["step"] * dt
     series["strain"] = series["step"] * dt * config.rate
     production = series["step"] > transient_steps

@@ -11,9 +11,9 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
-from jamrheo.config import PHI_MAX, RunConfig, format_validation_error
+from jamrheo.config import PHI_MAX_2D, RunConfig, check_phi_for_dimension, format_validation_error
 
 PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 
@@ -52,7 +52,8 @@ class CampaignConfig(BaseModel):
     ``strain``, ``transient`` and ``max_strain`` are either one number for all rates or a table from the
     lower edge of a rate range to the strain used from that rate up (``{"1e-5" = 2, "1e-3" = 5}``: 2 for
     1e-5 <= gamma < 1e-3, 5 above). ``target_error`` and ``max_strain`` extend production as in
-    ``RunConfig``. ``dt`` maps a model name to a time step overriding the default.
+    ``RunConfig``. ``dt`` maps a model name to a time step overriding the default. ``dynamics``, ``dim`` and
+    ``drag`` are those of ``RunConfig`` (inertial 3D by default), for every point of the campaign.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -60,7 +61,10 @@ class CampaignConfig(BaseModel):
     name: str = "campaign"
     workspace: str = "workspace"
     models: Annotated[list[Literal["linear", "hertz"]], Field(min_length=1)]
-    phi: Annotated[list[Annotated[float, Field(gt=0.0, lt=PHI_MAX, allow_inf_nan=False)]], Field(min_length=1)]
+    dynamics: Literal["inertial", "overdamped"] = "inertial"
+    dim: Literal[2, 3] = 3
+    drag: PositiveFloat | None = None
+    phi: Annotated[list[Annotated[float, Field(gt=0.0, lt=PHI_MAX_2D, allow_inf_nan=False)]], Field(min_length=1)]
     rates: Annotated[list[PositiveFloat], Field(min_length=1)] | RateRange
     seeds: Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1)] = [1]
     n: Annotated[int, Field(ge=2)] = 1000
@@ -72,6 +76,13 @@ class CampaignConfig(BaseModel):
     skin: PositiveFloat | None = None
     snapshots: Annotated[int, Field(ge=0)] = 0
     checkpoint_seconds: PositiveFloat = 600.0
+
+    @field_validator("phi")
+    @classmethod
+    def _phi_for_dimension(cls, phi: list[float], info: ValidationInfo) -> list[float]:
+        for value in phi:
+            check_phi_for_dimension(value, info.data.get("dim", 3))
+        return phi
 
     @model_validator(mode="after")
     def _schedules_cover_rates(self) -> CampaignConfig:
@@ -106,7 +117,8 @@ class CampaignConfig(BaseModel):
                 for rate in self.rate_values():
                     for seed in self.seeds:
                         points.append(RunConfig(
-                            model=model, phi=phi, rate=rate, seed=seed, n=self.n,
+                            model=model, dynamics=self.dynamics, dim=self.dim, drag=self.drag,
+                            phi=phi, rate=rate, seed=seed, n=self.n,
                             strain=self._for_rate("strain", rate), transient=self._for_rate("transient", rate),
                             target_error=self.target_error,
                             max_strain=self._for_rate("max_strain", rate) if capped else None,

@@ -74,16 +74,23 @@ def build_cell_list(positions, diameters, box, shear_offset, skin):
 
     Across the z faces the layer of cells on the other side is searched around the y cell of
     ``y -+ shear_offset`` (the sheared image), so no Lees–Edwards pair is missed whatever the offset.
-    Needs at least three cells per direction (else each neighbour cell would be visited twice);
-    below that it falls back to the brute-force search.
+    Needs at least three cells along y and z (else each neighbour cell would be visited twice); below
+    that it falls back to the brute-force search. Along x (the neutral direction) fewer than three cells
+    become one cell searched alone, which finds every pair within reach when the minimum image along x is
+    unique (Lx >= 2 (max(d) + skin), which ``RunConfig`` enforces in 3D), and is how a 2D system (all
+    x = 0) gets a cell list.
     """
     n = positions.shape[0]
     reach_max = diameters.max() + skin
     ncx = int(np.floor(box[0] / reach_max))
     ncy = int(np.floor(box[1] / reach_max))
     ncz = int(np.floor(box[2] / reach_max))
-    if ncx < 3 or ncy < 3 or ncz < 3:
+    if ncy < 3 or ncz < 3:
         return build_brute_force(positions, diameters, box, shear_offset, skin)
+    x_steps = 3
+    if ncx < 3:
+        ncx = 1
+        x_steps = 1
 
     for i in range(n):
         for a in range(3):
@@ -127,7 +134,7 @@ def build_cell_list(positions, diameters, box, shear_offset, skin):
             cy = _cell_coordinate(y_search, box[1], ncy)
             for step_y in range(-1, 2):
                 ny = (cy + step_y) % ncy
-                for step_x in range(-1, 2):
+                for step_x in range(-(x_steps // 2), x_steps // 2 + 1):
                     nx = (cx + step_x) % ncx
                     c = (nz * ncy + ny) * ncx + nx
                     for slot in range(cell_start[c], cell_start[c + 1]):
@@ -140,3 +147,19 @@ def build_cell_list(positions, diameters, box, shear_offset, skin):
                             count += 1
         start[i + 1] = count
     return start, index[:count].copy(), STATUS_OK
+
+
+@njit(cache=True)
+def list_needs_rebuild(displacement, strain_since_build, reach_max_diameter, skin):
+    """True once a pair outside the list range may have come into contact.
+
+    ``displacement`` is each particle's motion relative to the affine flow since the build
+    (s = r - strain z y_hat). A pair's separation then changed by at most
+    |ds_i| + |ds_j| + |strain| * |z_ij|, and |z_ij| < max diameter for a touching pair.
+    """
+    max2 = 0.0
+    for i in range(displacement.shape[0]):
+        d2 = displacement[i, 0] ** 2 + displacement[i, 1] ** 2 + displacement[i, 2] ** 2
+        if d2 > max2:
+            max2 = d2
+    return 2.0 * np.sqrt(max2) + abs(strain_since_build) * reach_max_diameter >= skin

@@ -23,45 +23,9 @@ from numba import njit
 
 from jamrheo.kernels import STATUS_NONFINITE, STATUS_OK
 from jamrheo.kernels.contacts import contact_forces
-from jamrheo.kernels.geometry import wrap_centred
-from jamrheo.kernels.neighbours import build_cell_list
-
-# Columns of the sample table written by ``advance``.
-COL_STEP = 0
-COL_P_XX = 1
-COL_P_YY = 2
-COL_P_ZZ = 3
-COL_P_YZ = 4
-COL_P_XZ = 5
-COL_P_XY = 6
-COL_KINETIC = 7
-COL_ELASTIC = 8
-COL_DISSIPATION = 9
-COL_CONTACTS = 10
-COL_MAX_OVERLAP = 11
-N_COLUMNS = 12
-
-
-@njit(cache=True, inline="always")
-def shear_offset_at(strain, box):
-    """Lees–Edwards offset for accumulated strain ``strain``, wrapped into [-Ly/2, Ly/2)."""
-    return wrap_centred(strain * box[2], box[1])
-
-
-@njit(cache=True)
-def list_needs_rebuild(displacement, strain_since_build, reach_max_diameter, skin):
-    """True once a pair outside the list range may have come into contact.
-
-    ``displacement`` is each particle's motion relative to the affine flow since the build
-    (s = r - strain z y_hat). A pair's separation then changed by at most
-    |ds_i| + |ds_j| + |strain| * |z_ij|, and |z_ij| < max diameter for a touching pair.
-    """
-    max2 = 0.0
-    for i in range(displacement.shape[0]):
-        d2 = displacement[i, 0] ** 2 + displacement[i, 1] ** 2 + displacement[i, 2] ** 2
-        if d2 > max2:
-            max2 = d2
-    return 2.0 * np.sqrt(max2) + abs(strain_since_build) * reach_max_diameter >= skin
+from jamrheo.kernels.geometry import drift, shear_offset_at
+from jamrheo.kernels.neighbours import build_cell_list, list_needs_rebuild
+from jamrheo.kernels.samples import COL_KINETIC, COL_P_YZ, write_sample
 
 
 @njit(cache=True)
@@ -87,21 +51,21 @@ def advance(
     exponent,
     exponent_code,
     damping,
+    measure,
 ):
     """Advance ``n_steps`` SLLOD steps in place.
 
     ``first_step`` is the global index of the current state (strain = shear_rate * dt * step), so the
     offset is computed from the step count and never accumulates rounding. ``forces`` must hold the
     forces of the current state on entry and holds those of the final state on return. A sample is
-    written to the next row of ``samples`` (see the ``COL_*`` columns) after every step whose global index
-    is a multiple of ``sample_every``.
+    written to the next row of ``samples`` (columns: ``kernels.samples``) after every step whose global index
+    is a multiple of ``sample_every``. Stresses are per ``measure``: the box volume in 3D, the area Ly Lz of
+    a 2D system (disks in the y-z plane, x = 0; see ``jamrheo.engine.ParticleSystem``).
 
     Returns ``(neighbour_start, neighbour_index, strain_at_build, n_rebuilds, n_samples, steps_done, status)``.
     """
     n = positions.shape[0]
-    box_x, box_y, box_z = box[0], box[1], box[2]
-    inverse_x, inverse_y, inverse_z = 1.0 / box_x, 1.0 / box_y, 1.0 / box_z
-    volume = box_x * box_y * box_z
+    inverse_box = 1.0 / box
     half_dt = 0.5 * dt
     inverse_masses = 1.0 / masses
     predicted = np.empty_like(velocities)
@@ -123,20 +87,7 @@ def advance(
             cz = velocities[i, 2] + half_dt * forces[i, 2] * inverse_masses[i]
             cy -= shear_rate * half_dt * cz
             # D(dt), exact
-            z_old = positions[i, 2]
-            x = positions[i, 0] + dt * cx
-            y = positions[i, 1] + dt * (cy + shear_rate * z_old) + half_dt * shear_rate * cz * dt
-            z = z_old + dt * cz
-            displacement[i, 0] += dt * cx
-            displacement[i, 1] += dt * (cy - affine_mid * cz)
-            displacement[i, 2] += dt * cz
-            image_z = np.floor(z * inverse_z + 0.5)
-            if image_z != 0.0:
-                z -= image_z * box_z
-                y -= image_z * offset
-            positions[i, 0] = x - np.floor(x * inverse_x + 0.5) * box_x
-            positions[i, 1] = y - np.floor(y * inverse_y + 0.5) * box_y
-            positions[i, 2] = z
+            drift(positions, displacement, i, cx, cy, cz, dt, shear_rate, affine_mid, offset, box, inverse_box)
             # S(dt/2); the final K(dt/2) follows the force call
             cy -= shear_rate * half_dt * cz
             velocities[i, 0] = cx
@@ -191,18 +142,10 @@ def advance(
                 kin_xy += m * cx * cy
         if sampling:
             row = samples[n_samples]
-            row[COL_STEP] = step
-            row[COL_P_XX] = (kin_xx + virial[0, 0]) / volume
-            row[COL_P_YY] = (kin_yy + virial[1, 1]) / volume
-            row[COL_P_ZZ] = (kin_zz + virial[2, 2]) / volume
-            row[COL_P_YZ] = (kin_yz + virial[1, 2]) / volume
-            row[COL_P_XZ] = (kin_xz + virial[0, 2]) / volume
-            row[COL_P_XY] = (kin_xy + virial[0, 1]) / volume
-            row[COL_KINETIC] = 0.5 * (kin_xx + kin_yy + kin_zz)
-            row[COL_ELASTIC] = energy
-            row[COL_DISSIPATION] = dissipation
-            row[COL_CONTACTS] = n_contacts
-            row[COL_MAX_OVERLAP] = max_overlap
+            stress_sums = (kin_xx + virial[0, 0], kin_yy + virial[1, 1], kin_zz + virial[2, 2],
+                           kin_yz + virial[1, 2], kin_xz + virial[0, 2], kin_xy + virial[0, 1])
+            write_sample(row, step, stress_sums, measure, 0.5 * (kin_xx + kin_yy + kin_zz), energy, dissipation,
+                         n_contacts, max_overlap)
             n_samples += 1
             if not (np.isfinite(row[COL_KINETIC]) and np.isfinite(row[COL_P_YZ])):
                 status = STATUS_NONFINITE

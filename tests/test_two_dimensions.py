@@ -88,3 +88,7 @@ def test_2d_steady_shear_balances_power_and_its_temperature_counts_two_component
     np.testing.assert_allclose(series["temperature"], series["kinetic_energy"] / config.n, rtol=1e-14)
     np.testing.assert_allclose(series["pressure"], (series["p_yy"] + series["p_zz"]) / 2, rtol=1e-14)
     assert np.all(series["p_xx"] == 0.0)  # nothing acts along x
+    # the transverse velocity correlation is accumulated over the production run, in 10 blocks of 40 measurements
+    assert summary["correlation_blocks"] == 10 and series["transverse_correlation_sums"].shape[0] == 10
+    assert summary["correlation_length_box_half"] == pytest.approx(result.summary["box"][1] / 2)
+    assert math.isfinite(summary["correlation_length"]) and summary["correlation_length_err"] > 0

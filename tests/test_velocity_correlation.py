@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from jamrheo.analysis.correlation_length import correlation_bins, correlation_curve, correlation_length
+from jamrheo.correlation_length import correlation_bins, correlation_curve, correlation_length
 from jamrheo.kernels.velocity_correlation import accumulate_transverse_correlation
 
 

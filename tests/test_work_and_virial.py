@@ -19,7 +19,7 @@ from jamrheo import (
     simulate_state_point,
 )
 from jamrheo.engine import SAMPLE_COLUMNS
-from jamrheo.run import CHUNK_PARTICLE_STEPS, TIMING_FIELDS, load_checkpoint, save_checkpoint
+from jamrheo.run import CHUNK_PARTICLE_STEPS, CORRELATION_MEASUREMENTS, TIMING_FIELDS, load_checkpoint, save_checkpoint
 
 SKIN = 0.1
 P_YZ = SAMPLE_COLUMNS.index("p_yz")
@@ -256,15 +256,32 @@ def test_resume_from_a_mid_chunk_checkpoint_is_bit_for_bit(tmp_path):
     """A checkpoint taken at a step that is neither a chunk boundary nor a sampling step resumes exactly."""
     checkpoint = tmp_path / "checkpoint.h5"
     reference = simulate_state_point(CONFIG, progress=False)
-    # a real run leaves its last chunk checkpoint (after the first snapshot); go on from it by an odd number of steps
-    simulate_state_point(CONFIG, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+    # a real run killed after its first snapshot: it checkpoints at every stop (chunk ends, correlation
+    # measurements, snapshots), the last one before the kill is left
+    snapshot_step = CONFIG.transient_steps + round(CONFIG.production_steps / CONFIG.snapshots)
+    original_advance = ShearSimulation.advance
+
+    def killed_after_first_snapshot(self, n_steps, sample_every=0):
+        if self.step > snapshot_step:
+            raise KeyboardInterrupt
+        return original_advance(self, n_steps, sample_every)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(ShearSimulation, "advance", killed_after_first_snapshot)
+        with pytest.raises(KeyboardInterrupt):
+            simulate_state_point(CONFIG, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
     state = load_checkpoint(checkpoint, CONFIG)
     assert len(state.frames) == 1
-    odd = 1237
+    # go on by an odd number of steps that ends before the next stop (the next correlation measurement), so that
+    # the checkpoint below lies where simulate_state_point itself never stops
+    every = max(1, CONFIG.production_steps // CORRELATION_MEASUREMENTS)
+    next_stop = CONFIG.transient_steps + ((state.simulation.step - CONFIG.transient_steps) // every + 1) * every
+    odd = 13
+    assert state.simulation.step + odd < next_stop
     state.chunks.append(state.simulation.advance(odd, CONFIG.sampling_interval))
     saved_step = state.simulation.step
     chunk = max(10, min(5000, CHUNK_PARTICLE_STEPS // CONFIG.n))  # as simulate_state_point chunks
-    assert saved_step % CONFIG.sampling_interval != 0 and saved_step % chunk != 0
+    assert saved_step % CONFIG.sampling_interval != 0 and saved_step % chunk != 0 and saved_step % every != 0
     assert saved_step < reference.summary["steps"]
     save_checkpoint(checkpoint, CONFIG, state)
     assert load_checkpoint(checkpoint, CONFIG).simulation.step == saved_step

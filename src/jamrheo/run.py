@@ -23,6 +23,7 @@ from tqdm import tqdm
 
 from jamrheo import io
 from jamrheo.config import MIN_PRODUCTION_SAMPLES, PHYSICS_VERSION, RunConfig
+from jamrheo.correlation_length import correlation_bins, correlation_curve, correlation_length
 from jamrheo.engine import (
     SAMPLE_COLUMNS,
     ParticleSystem,
@@ -32,6 +33,7 @@ from jamrheo.engine import (
     bidisperse_system,
     relax_overlaps,
 )
+from jamrheo.kernels.velocity_correlation import accumulate_transverse_correlation
 from jamrheo.statistics import detect_stationarity, time_average
 
 #: Particle-steps per compiled call: about a second of work, so the bar moves and checkpoints are timely.
@@ -41,6 +43,15 @@ CHECKPOINT_NAME = "checkpoint.h5"
 #: unresolved parameters, physics version 1) is still read.
 CHECKPOINT_FORMAT = 3
 READABLE_CHECKPOINT_FORMATS = (2, 3)
+#: The transverse velocity correlation C(dy) (``kernels.velocity_correlation``) is accumulated this many times
+#: over a production run of ``strain`` (at the same interval through an extension), in blocks of
+#: CORRELATION_BLOCK measurements, pairs in a tube of half-width CORRELATION_TUBE [d] binned every
+#: CORRELATION_BIN [d]: about a tenth of a strain unit per block at the default strains, and C(0) averaged over
+#: every particle.
+CORRELATION_MEASUREMENTS = 400
+CORRELATION_BLOCK = 40
+CORRELATION_TUBE = 0.5
+CORRELATION_BIN = 0.25
 #: Summary fields that measure the machine, not the physics (they differ between identical runs).
 TIMING_FIELDS = frozenset({"wall_seconds", "engine_seconds", "steps_per_second"})
 
@@ -172,6 +183,51 @@ class _Progress:
     frames: list[dict[str, Any]] = field(default_factory=list)
     engine_seconds: float = 0.0
     extensions: int = 0
+    correlation: _CorrelationBlocks | None = None
+
+
+@dataclass
+class _CorrelationBlocks:
+    """Sums and counts of the transverse velocity correlation, one row per block of CORRELATION_BLOCK
+    measurements (the last row may be incomplete)."""
+
+    n_bins: int
+    sums: NDArray[np.float64]
+    counts: NDArray[np.float64]
+    measurements: int = 0
+
+    @classmethod
+    def empty(cls, box_y: float) -> _CorrelationBlocks:
+        n_bins = correlation_bins(box_y, CORRELATION_BIN)
+        return cls(n_bins, np.zeros((0, n_bins)), np.zeros((0, n_bins)))
+
+    def add(self, simulation: ShearSimulation) -> None:
+        block = self.measurements // CORRELATION_BLOCK
+        if block == self.sums.shape[0]:
+            self.sums = np.vstack([self.sums, np.zeros(self.n_bins)])
+            self.counts = np.vstack([self.counts, np.zeros(self.n_bins)])
+        system = simulation.system
+        accumulate_transverse_correlation(system.positions, simulation.peculiar_velocities, system.box,
+                                          simulation.shear_offset, CORRELATION_TUBE, CORRELATION_BIN,
+                                          self.sums[block], self.counts[block])
+        self.measurements += 1
+
+    def summary(self, box_y: float) -> dict[str, Any]:
+        """xi from the complete blocks (NaN with the reason when there are fewer than two, or no minimum)."""
+        complete = self.measurements // CORRELATION_BLOCK
+        result: dict[str, Any] = {"correlation_blocks": complete, "correlation_length_box_half": 0.5 * box_y}
+        try:
+            curves = [correlation_curve(self.sums[k], self.counts[k], CORRELATION_BIN) for k in range(complete)]
+            if not curves:
+                raise ValueError("no complete block of measurements")
+            estimate = correlation_length([curve for _, curve in curves], curves[0][0])
+        except ValueError as error:
+            return {**result, "correlation_length": math.nan, "correlation_length_err": math.nan,
+                    "correlation_length_at_box_limit": None, "correlation_minimum": math.nan,
+                    "correlation_length_note": str(error)}
+        return {**result, "correlation_length": estimate.xi, "correlation_length_err": estimate.xi_err,
+                "correlation_length_at_box_limit": estimate.at_box_limit,
+                "correlation_minimum": estimate.minimum_value}
 
 
 def _all_samples(chunks: list[NDArray[np.float64]]) -> NDArray[np.float64]:
@@ -196,7 +252,8 @@ def _shear(config: RunConfig, system: ParticleSystem) -> ShearSimulation:
 def _start(config: RunConfig) -> _Progress:
     system = _placed_system(config)
     relaxation = relax_overlaps(system, config.contact_model, config.time_step, config.skin_length)
-    return _Progress(_shear(config, system), relaxation, config.production_steps)
+    return _Progress(_shear(config, system), relaxation, config.production_steps,
+                     correlation=_CorrelationBlocks.empty(float(system.box[1])))
 
 
 def save_checkpoint(path: Path, config: RunConfig, progress: _Progress) -> None:
@@ -218,6 +275,10 @@ def save_checkpoint(path: Path, config: RunConfig, progress: _Progress) -> None:
         for key, array in arrays.items():
             handle.create_dataset(f"state/{key}", data=array)
         handle.create_dataset("samples", data=samples)
+        if progress.correlation is not None:
+            handle.create_dataset("correlation/sums", data=progress.correlation.sums)
+            handle.create_dataset("correlation/counts", data=progress.correlation.counts)
+            handle.attrs["correlation_measurements"] = progress.correlation.measurements
         for k, frame in enumerate(progress.frames):
             group = handle.create_group(f"frames/{k:06d}")
             for key, value in frame.items():
@@ -264,6 +325,10 @@ def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
             "n_rebuilds": int(handle.attrs["n_rebuilds"]),
         }
         samples = np.asarray(handle["samples"])
+        correlation_saved = None
+        if "correlation" in handle:
+            correlation_saved = (np.asarray(handle["correlation/sums"]), np.asarray(handle["correlation/counts"]),
+                                 int(handle.attrs["correlation_measurements"]))
         frames = []
         for name in sorted(handle.get("frames", {})):
             group = handle["frames"][name]
@@ -277,7 +342,12 @@ def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
     simulation = _shear(config, _placed_system(config))
     simulation.restore_state(arrays, scalars)
     chunks = [samples] if samples.size else []
-    return _Progress(simulation, relaxation, production_steps, chunks, frames, engine_seconds, extensions)
+    # a checkpoint written before the correlation was measured resumes with it measured from then on
+    correlation = _CorrelationBlocks.empty(float(simulation.system.box[1]))
+    if correlation_saved is not None:
+        correlation = _CorrelationBlocks(correlation.n_bins, *correlation_saved)
+    return _Progress(simulation, relaxation, production_steps, chunks, frames, engine_seconds, extensions,
+                     correlation)
 
 
 def simulate_state_point(
@@ -307,6 +377,9 @@ def simulate_state_point(
     ]
     chunk = max(10, min(5000, CHUNK_PARTICLE_STEPS // config.n))
     overlap_column = SAMPLE_COLUMNS.index("max_overlap")
+    correlation_every = max(1, config.production_steps // CORRELATION_MEASUREMENTS)
+    correlation = state.correlation if state.correlation is not None else _CorrelationBlocks.empty(float(system.box[1]))
+    state.correlation = correlation
 
     last_checkpoint = time.monotonic()
     with tqdm(total=transient_steps + state.production_steps, initial=simulation.step, unit="step",
@@ -314,7 +387,9 @@ def simulate_state_point(
               smoothing=0.1) as bar:
         while True:
             total_steps = transient_steps + state.production_steps
-            stops = sorted(set(range(chunk, total_steps, chunk)) | set(snapshot_steps) | {total_steps})
+            correlation_steps = set(range(transient_steps + correlation_every, total_steps + 1, correlation_every))
+            stops = sorted(set(range(chunk, total_steps, chunk)) | set(snapshot_steps) | correlation_steps
+                           | {total_steps})
             for stop in (stop for stop in stops if simulation.step < stop <= total_steps):
                 n_steps = stop - simulation.step
                 tic = time.perf_counter()
@@ -328,6 +403,8 @@ def simulate_state_point(
                         f"overlap {worst_overlap:.3g} d exceeds the safe limit {config.max_overlap} d at strain "
                         f"{simulation.strain:.4g}: reduce --dt or --rate"
                     )
+                if stop in correlation_steps:
+                    correlation.add(simulation)
                 if stop in snapshot_steps:
                     state.frames.append({
                         "step": simulation.step, "positions": system.positions.copy(),
@@ -360,6 +437,12 @@ def simulate_state_point(
     model = config.contact_model
     production_steps = state.production_steps
     summary = summarise(series, production, config)
+    summary.update(correlation.summary(float(system.box[1])))
+    series["transverse_correlation_sums"] = correlation.sums
+    series["transverse_correlation_counts"] = correlation.counts
+    series["transverse_correlation_separations"] = correlation_curve(correlation.sums.sum(axis=0),
+                                                                     np.maximum(correlation.counts.sum(axis=0), 1.0),
+                                                                     CORRELATION_BIN)[0]
     summary.update({
         "inputs": config.identity(),
         "physics_version": PHYSICS_VERSION,

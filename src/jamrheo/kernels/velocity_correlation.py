@@ -3,7 +3,7 @@
 This is Olsson & Teitel's g(x) (P. Olsson and S. Teitel, Phys. Rev. Lett. 99, 178001 (2007)) in jamrheo's axes:
 their flow direction x is our y, their gradient direction y is our z, so the correlated component is the
 gradient component c_z of the peculiar velocity and the separation runs along the flow. The correlation length
-ξ is read off the position of the minimum of C (``jamrheo.analysis.correlation_length``).
+ξ is read off the position of the minimum of C (``jamrheo.correlation_length``).
 """
 
 import numpy as np
@@ -70,7 +70,7 @@ def accumulate_transverse_correlation(positions, velocities, box, shear_offset, 
       last bin is not a partial one (its centre would otherwise not be (b + ½) w).
 
     Each unordered pair is counted once (C is even in Δy). Calls accumulate: sum several snapshots into one
-    pair of arrays, then normalise (``analysis.correlation_length.correlation_curve``).
+    pair of arrays, then normalise (``jamrheo.correlation_length.correlation_curve``).
 
     Cost: the particles are sorted by z (O(N log N)) and each one is compared only with those within
     ``slab_half_width`` of it along z, wrapping across the z faces: O(N · N_slab) with

@@ -51,7 +51,7 @@ def test_presets_ship_inside_the_package():
     folder = resources.files("jamrheo.reproduce") / "presets"
     assert {entry.name for entry in folder.iterdir() if entry.name.endswith(".toml")} >= {
         "demo.toml", "quick.toml", "paper.toml"}
-    assert preset_names() == ["demo", "paper", "quick"]
+    assert preset_names() == ["demo", "ot2d", "overdamped-3d", "paper", "quick"]
     for name in preset_names():
         preset = load_preset(name)
         assert preset.source == f"package: {name}.toml"
@@ -106,7 +106,7 @@ def test_list_shows_every_preset_with_grid_cost_and_purpose():
     for name in preset_names():
         preset = load_preset(name)
         assert f"{name}: {preset.options.purpose}" in result.stdout
-    assert result.stdout.count("core-hours on this machine") == 3
+    assert result.stdout.count("core-hours on this machine") == len(preset_names())
     for word in ("models", "phi", "rates", "seeds", "N = 500", "strain", "max strain"):
         assert word in result.stdout
 
@@ -120,7 +120,7 @@ def _free_port():
 @pytest.mark.parametrize(
     "arguments,named",
     [
-        (["--preset", "nope"], "--preset: unknown preset 'nope'; allowed: demo, paper, quick"),
+        (["--preset", "nope"], "--preset: unknown preset 'nope'; allowed: demo, ot2d, overdamped-3d, paper, quick"),
         (["--preset", "demo", "--models", "linear,lj"], "--models: unknown model 'lj'; allowed: linear, hertz"),
         (["--preset", "demo", "--workers", "0"], "--workers: must be >= 1"),
         (["--preset", "demo", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--workers: give either"),
@@ -249,7 +249,7 @@ def _claims(tmp_path, payload, shift=0.0, static_exponents=None):
 
 def test_claims_agree_on_data_that_follow_the_paper(tmp_path):
     claims = _claims(tmp_path, paper_like_payload())
-    assert sorted(claims) == list(range(1, 9))
+    assert sorted(claims) == list(range(1, 10))  # the eight of the paper and the correlation length
     for number in (1, 2, 3, 6, 7, 8):
         assert claims[number].verdict == AGREES, [(check.label, check.reason) for check in claims[number].checks]
     assert len(claims[3].checks) == 12
@@ -343,7 +343,7 @@ def test_reproduce_end_to_end_then_resume_without_rerunning(tmp_path):
     for number in range(1, 6):
         assert (out / "figures" / f"fig{number}.png").exists() and (out / "figures" / f"fig{number}.pdf").exists()
     claims = json.loads((out / "claims.json").read_text())["claims"]
-    assert [claim["number"] for claim in claims] == list(range(1, 9))
+    assert [claim["number"] for claim in claims] == list(range(1, 10))
     assert all(claim["verdict"] in (AGREES, DISAGREES, UNDETERMINED) for claim in claims)
     assert "| 8 |" in (out / "claims.md").read_text()
 

@@ -307,14 +307,14 @@ def _data(rows: list[dict[str, Any]], model: str, observable: str) -> ScalingDat
         return None
 
 
-def _exponent_row(payload: dict[str, Any] | None, model: str, observable: str) -> dict[str, Any] | None:
+def exponent_row(payload: dict[str, Any] | None, model: str, observable: str) -> dict[str, Any] | None:
     for row in (payload or {}).get("exponents", []):
         if row.get("model") == model and row.get("observable") == observable:
             return dict(row)
     return None
 
 
-def _get(row: dict[str, Any] | None, key: str) -> float:
+def cell(row: dict[str, Any] | None, key: str) -> float:
     """A number of an exponent row; NaN when the row or the key is missing (older analyses lack ``*_sys``)."""
     value = (row or {}).get(key)
     return float(value) if isinstance(value, int | float) and value is not None else math.nan
@@ -397,15 +397,15 @@ def _claim_yield_and_phi_j(inputs: ClaimInputs, curves: dict[str, YieldCurve]) -
     options = (inputs.payload or {}).get("options", {})
     for model in inputs.models:
         for observable in ("shear_stress", "pressure_zz", "temperature"):
-            row = _exponent_row(inputs.payload, model, observable)
-            value, stat = _get(row, "phi_j_fit"), _get(row, "phi_j_fit_err")
+            row = exponent_row(inputs.payload, model, observable)
+            value, stat = cell(row, "phi_j_fit"), cell(row, "phi_j_fit_err")
             if not _finite(value) and options.get("fit_phi_j"):
-                value, stat = _get(row, "phi_j"), _get(row, "phi_j_err")
+                value, stat = cell(row, "phi_j"), cell(row, "phi_j_err")
             label = f"{MODEL_NAME[model]}, φ_J fitted from the collapse of {SYMBOL[observable]}"
             if not _finite(value):
                 claim.checks.append(undetermined(label, "in [0.645, 0.648]", "φ_J was not fitted by the analysis"))
                 continue
-            sys = _get(row, "phi_j_fit_sys") if _finite(_get(row, "phi_j_fit")) else _get(row, "phi_j_sys")
+            sys = cell(row, "phi_j_fit_sys") if _finite(cell(row, "phi_j_fit")) else cell(row, "phi_j_sys")
             claim.checks.append(within(label, value, stat, sys, *PAPER_PHI_J_WINDOW,
                                        RESOLUTION["phi_j"]))
     return claim
@@ -418,7 +418,7 @@ def _claim_table_i(inputs: ClaimInputs) -> Claim:
                   "correction on/off) against Table I, with the combined error.")
     for model in inputs.models:
         for observable in ("shear_stress", "pressure_zz", "temperature"):
-            row = _exponent_row(inputs.payload, model, observable)
+            row = exponent_row(inputs.payload, model, observable)
             paper = PAPER_TABLE_I[(model, observable)]
             for index, parameter in enumerate(("a", "b")):
                 label = f"{MODEL_NAME[model]}, {EXPONENT_SYMBOL[(observable, parameter)]} ({parameter} of " \
@@ -428,7 +428,7 @@ def _claim_table_i(inputs: ClaimInputs) -> Claim:
                                                      "not collapsed"))
                     continue
                 claim.checks.append(compare(
-                    label, _get(row, parameter), _get(row, f"{parameter}_err"), _get(row, f"{parameter}_sys"),
+                    label, cell(row, parameter), cell(row, f"{parameter}_err"), cell(row, f"{parameter}_sys"),
                     paper[2 * index], paper[2 * index + 1], RESOLUTION["exponent"]))
     return claim
 
@@ -444,10 +444,10 @@ def _claim_y_gamma(inputs: ClaimInputs) -> Claim:
         for observable in ("shear_stress", "pressure_zz"):
             paper, paper_err = PAPER_Y_GAMMA[(model, observable)], _paper_table_error(model, observable)
             symbol = "y_γ" if observable == "shear_stress" else "y'_γ"
-            row = _exponent_row(inputs.payload, model, observable)
+            row = exponent_row(inputs.payload, model, observable)
             claim.checks.append(compare(
-                f"{MODEL_NAME[model]}, {symbol} from the collapse of {SYMBOL[observable]}", _get(row, "y_gamma"),
-                _get(row, "y_gamma_err"), _get(row, "y_gamma_sys"), paper, paper_err, RESOLUTION["y_gamma"]))
+                f"{MODEL_NAME[model]}, {symbol} from the collapse of {SYMBOL[observable]}", cell(row, "y_gamma"),
+                cell(row, "y_gamma_err"), cell(row, "y_gamma_sys"), paper, paper_err, RESOLUTION["y_gamma"]))
             data = _data(inputs.rows, model, observable)
             label = f"{MODEL_NAME[model]}, {symbol} directly: d log {SYMBOL[observable]} / d log γ"
             if data is None:
@@ -517,13 +517,13 @@ def _claim_yield_exponents(inputs: ClaimInputs, curves: dict[str, dict[str, Yiel
             label += f" ({used} densities)"
             claim.checks.append(compare(f"{label} vs Table I", exponent, stat, sys, paper, paper_err,
                                         RESOLUTION["yield_exponent"], f"e = {symbol} = {paper:g} ± {paper_err:g}"))
-            row = _exponent_row(inputs.payload, model, observable)
-            ours_a = _get(row, "a")
-            ours_err = _own_error(_get(row, "a_err"), _get(row, "a_sys"))
+            row = exponent_row(inputs.payload, model, observable)
+            ours_a = cell(row, "a")
+            ours_err = _own_error(cell(row, "a_err"), cell(row, "a_sys"))
             claim.checks.append(compare(
                 f"{label} vs our collapse", exponent, stat, sys, ours_a, ours_err if _finite(ours_err) else 0.0,
                 RESOLUTION["yield_exponent"],
-                f"e = our {symbol} = {format_value(ours_a, _get(row, 'a_err'), _get(row, 'a_sys'))}"))
+                f"e = our {symbol} = {format_value(ours_a, cell(row, 'a_err'), cell(row, 'a_sys'))}"))
     for model in inputs.models:
         fit = inputs.static.get(model)
         paper = PAPER_STATIC_EXPONENT[model]
@@ -533,8 +533,8 @@ def _claim_yield_exponents(inputs: ClaimInputs, curves: dict[str, dict[str, Yiel
             continue
         claim.checks.append(compare(f"{label} (φ_J = {fit.phi_j:g}, {len(fit.phi)} densities)", fit.exponent,
                                     fit.exponent_err, fit.systematic, paper, 0.0, RESOLUTION["static_exponent"]))
-        row = _exponent_row(inputs.payload, model, "pressure_zz")
-        a, a_err, a_sys = _get(row, "a"), _get(row, "a_err"), _get(row, "a_sys")
+        row = exponent_row(inputs.payload, model, "pressure_zz")
+        a, a_err, a_sys = cell(row, "a"), cell(row, "a_err"), cell(row, "a_sys")
         paper_a, paper_a_err = PAPER_TABLE_I[(model, "pressure_zz")][:2]
         claim.checks.append(nonzero(
             f"{MODEL_NAME[model]}, y'_Φ (collapse) − static e", a - fit.exponent, math.hypot(a_err, fit.exponent_err),
@@ -552,16 +552,16 @@ def _claim_model_dependence(inputs: ClaimInputs) -> Claim:
         claim.checks.append(undetermined("Hertz − linear", "≠ 0", "needs both models"))
         return claim
     for observable in ("shear_stress", "pressure_zz", "temperature"):
-        hertz, linear = (_exponent_row(inputs.payload, model, observable) for model in ("hertz", "linear"))
+        hertz, linear = (exponent_row(inputs.payload, model, observable) for model in ("hertz", "linear"))
         for index, parameter in enumerate(("a", "b")):
             paper_h, paper_l = PAPER_TABLE_I[("hertz", observable)], PAPER_TABLE_I[("linear", observable)]
             paper = paper_h[2 * index] - paper_l[2 * index]
             paper_err = math.hypot(paper_h[2 * index + 1], paper_l[2 * index + 1])
             label = f"Hertz − linear, {EXPONENT_SYMBOL[(observable, parameter)]}"
-            stats = [_get(row, f"{parameter}_err") for row in (hertz, linear)]
-            systematics = [_get(row, f"{parameter}_sys") for row in (hertz, linear)]
+            stats = [cell(row, f"{parameter}_err") for row in (hertz, linear)]
+            systematics = [cell(row, f"{parameter}_sys") for row in (hertz, linear)]
             claim.checks.append(nonzero(
-                label, _get(hertz, parameter) - _get(linear, parameter), math.hypot(*stats),
+                label, cell(hertz, parameter) - cell(linear, parameter), math.hypot(*stats),
                 math.hypot(*systematics) if all(_finite(value) for value in systematics) else math.nan,
                 paper, paper_err, RESOLUTION["exponent"]))
     return claim
@@ -610,17 +610,76 @@ def _claim_beta(inputs: ClaimInputs) -> Claim:
                   "linear model; the Hertz value is Table I's b − a.")
     for model in inputs.models:
         a, a_err, b, b_err = PAPER_TABLE_I[(model, "shear_stress")]
-        row = _exponent_row(inputs.payload, model, "shear_stress")
+        row = exponent_row(inputs.payload, model, "shear_stress")
         paper = 0.7 if model == "linear" else b - a
         expected = f"{paper:.2g} ± {math.hypot(a_err, b_err):.2g}" + (" (Table I's b − a)" if model == "hertz" else "")
-        claim.checks.append(compare(f"{MODEL_NAME[model]}, β = b − a of S", _get(row, "beta"), _get(row, "beta_err"),
-                                    _get(row, "beta_sys"), paper, math.hypot(a_err, b_err), RESOLUTION["beta"],
+        claim.checks.append(compare(f"{MODEL_NAME[model]}, β = b − a of S", cell(row, "beta"), cell(row, "beta_err"),
+                                    cell(row, "beta_sys"), paper, math.hypot(a_err, b_err), RESOLUTION["beta"],
                                     expected))
     return claim
 
 
+#: Hatano's statements on xi: xi ~ gamma^-0.25 (from earlier work) and xi ~ |Phi|^-0.5 (derived from his
+#: exponents); neither is measured in the paper. Largest error of a slope that can be judged.
+XI_RATE_EXPONENT = -0.25
+XI_DENSITY_EXPONENT = -0.5
+XI_SLOPE_RESOLUTION = 0.3
+
+
+def _xi_points(rows: Sequence[dict[str, Any]], model: str) -> list[dict[str, Any]]:
+    from jamrheo.analysis.table import model_of
+
+    return [row for row in rows if model_of(row) == model and math.isfinite(float(row.get("correlation_length",
+                                                                                         math.nan)))]
+
+
+def _interior(row: dict[str, Any]) -> bool:
+    """ξ is an interior minimum (not the box limit, where it is only a lower bound L/2)."""
+    return row.get("correlation_length_at_box_limit") is False
+
+
+def claim_correlation_length(inputs: ClaimInputs, number: int) -> Claim:
+    """ξ ∝ γ^−0.25 at the density closest to φ_J, and ξ ∝ |Φ|^−0.5 below φ_J at the lowest rate."""
+    claim = Claim(number, "ξ ∝ γ^−0.25 and ξ ∝ |Φ|^−0.5",
+                  "Hatano takes ξ ∝ γ^−0.25 from earlier work and derives ξ ∝ |Φ|^−0.5 from his exponents; "
+                  "neither is measured in the paper.",
+                  "ξ of every run: the minimum of the transverse velocity correlation C(Δy) (Olsson–Teitel's g(x)). "
+                  "Slope of log ξ vs log γ at the density closest to φ_J, and of log ξ vs log |Φ| over the "
+                  "densities below φ_J at the lowest rate; points whose C has no interior minimum before L/2 (ξ ≥ "
+                  "L/2, a lower bound) are left out and counted.")
+    for model in inputs.models:
+        points = _xi_points(inputs.rows, model)
+        name = MODEL_NAME[model]
+        if not points:
+            claim.checks.append(undetermined(f"{name}, ξ vs γ", "slope −0.25", "no ξ in the results table"))
+            continue
+        limited = sum(not _interior(row) for row in points)
+        note = f"; {limited} of {len(points)} points at the box limit L/2 left out" if limited else ""
+        closest = min({float(row["phi"]) for row in points}, key=lambda phi: abs(phi - inputs.phi_j))
+        near = [row for row in points if float(row["phi"]) == closest and _interior(row)]
+        rates = np.array([float(row["rate"]) for row in near])
+        slope, stat, sys = power_law_slope(rates, np.array([float(row["correlation_length"]) for row in near]),
+                                           np.array([float(row["correlation_length_err"]) for row in near]), "lowest")
+        check = compare(f"{name}, ξ vs γ at φ = {closest:g}", slope, stat, sys, XI_RATE_EXPONENT, 0.0,
+                        XI_SLOPE_RESOLUTION, "slope −0.25")
+        claim.checks.append(Check(check.label, check.value, check.stat, check.sys, check.expected, check.verdict,
+                                  check.reason + note))
+        lowest_rate = min(float(row["rate"]) for row in points)
+        below = [row for row in points if float(row["rate"]) == lowest_rate and float(row["phi"]) < inputs.phi_j
+                 and _interior(row)]
+        distance = np.array([inputs.phi_j - float(row["phi"]) for row in below])
+        slope, stat, sys = power_law_slope(distance, np.array([float(row["correlation_length"]) for row in below]),
+                                           np.array([float(row["correlation_length_err"]) for row in below]),
+                                           "lowest")
+        check = compare(f"{name}, ξ vs |Φ| at γ = {lowest_rate:g}", slope, stat, sys, XI_DENSITY_EXPONENT, 0.0,
+                        XI_SLOPE_RESOLUTION, "slope −0.5")
+        claim.checks.append(Check(check.label, check.value, check.stat, check.sys, check.expected, check.verdict,
+                                  check.reason + note))
+    return claim
+
+
 def evaluate_claims(inputs: ClaimInputs) -> list[Claim]:
-    """All eight claims, in the paper's order."""
+    """The eight claims of the paper, in its order, and the correlation length (claim 9, the paper's last)."""
     curves: dict[str, dict[str, YieldCurve]] = {}
     for observable in ("shear_stress", "pressure_zz"):
         for model in inputs.models:
@@ -636,6 +695,7 @@ def evaluate_claims(inputs: ClaimInputs) -> list[Claim]:
         lambda: _claim_model_dependence(inputs),
         lambda: _claim_temperature(inputs),
         lambda: _claim_beta(inputs),
+        lambda: claim_correlation_length(inputs, 9),
     ]
     return [build() for build in builders]
 

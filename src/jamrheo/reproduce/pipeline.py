@@ -50,6 +50,7 @@ from jamrheo.campaign import (
 from jamrheo.config import RunConfig
 from jamrheo.reproduce.claims import Claim, ClaimInputs, claims_html, claims_json, claims_markdown, evaluate_claims
 from jamrheo.reproduce.figures import paper_figures
+from jamrheo.reproduce.overdamped_claims import evaluate_overdamped_claims
 from jamrheo.reproduce.presets import (
     MODELS,
     Preset,
@@ -369,14 +370,18 @@ def analyze_and_report(
         payload = analyze_table(table, out_dir, options)
     except CollapseError as error:
         payload, analysis_error = None, str(error)
-    stage("static packings")
+    overdamped = campaign.dynamics == "overdamped"
+    static: dict[str, StaticExponent] = {}
+    computed = 0
     static_phi = preset.static_phi
-    packings, computed = measure_static_pressure(campaign.models, static_phi, campaign.n,
-                                                 preset.options.static_seeds, out_dir / STATIC_CACHE)
-    static: dict[str, StaticExponent] = {
-        model: fit_static_exponent(packings, model, options.phi_j) for model in campaign.models} if static_phi else {}
+    if static_phi and not overdamped:  # the static pressure is a claim of Hatano's inertial 3D paper only
+        stage("static packings")
+        packings, computed = measure_static_pressure(campaign.models, static_phi, campaign.n,
+                                                     preset.options.static_seeds, out_dir / STATIC_CACHE)
+        static = {model: fit_static_exponent(packings, model, options.phi_j) for model in campaign.models}
     stage("claims and figures")
-    claims = evaluate_claims(ClaimInputs(rows, payload, static, options.phi_j, campaign.models))
+    inputs = ClaimInputs(rows, payload, static, options.phi_j, campaign.models)
+    claims = evaluate_overdamped_claims(inputs, campaign.dim) if overdamped else evaluate_claims(inputs)
     figures = paper_figures(rows, payload, campaign.models, out_dir / "figures")
     session = session or {}
     summary = (f"Preset <b>{html.escape(preset.name)}</b> ({html.escape(preset.source)}): "
@@ -389,7 +394,9 @@ def analyze_and_report(
     sys_note = "" if has_sys else ("<p><b>Systematic errors: not in this analysis</b> (shown as n/a; the verdicts "
                                    "then use the statistical error alone and say so).</p>")
     cost = estimate_cost(campaign)
-    body = f"""<h1>Reproduction of T. Hatano, “Scaling properties of granular rheology near the jamming transition”</h1>
+    title = (f"{campaign.dim}D overdamped dynamics: Hatano's β claim and Olsson–Teitel's exponents" if overdamped else
+             "Reproduction of T. Hatano, “Scaling properties of granular rheology near the jamming transition”")
+    body = f"""<h1>{html.escape(title)}</h1>
 <p>{summary}</p>
 <h2>Claims</h2>
 <table id='claims-summary'><tr><th>#</th><th>claim</th><th>verdict</th><th>checks</th></tr>{verdicts}</table>
@@ -402,8 +409,8 @@ def analyze_and_report(
 {claims_html(claims)}
 <h2>Figures</h2>
 {"".join(embedded_figure(figure.png, figure.spec.title, figure.spec.caption) for figure in figures)}
-<h2>Static pressure (claim 5)</h2>
-{_static_section(static, campaign.n, preset.options.static_seeds)}
+{"" if overdamped else "<h2>Static pressure (claim 5)</h2>" + _static_section(static, campaign.n,
+                                                                              preset.options.static_seeds)}
 <h2>Run metadata</h2>
 {metadata_table(rows, table, (payload or {}).get("options", vars(options)), {
         "preset": f"{preset.name} ({preset.source})", "campaign file": str(out_dir / CAMPAIGN_FILE),
@@ -413,7 +420,8 @@ def analyze_and_report(
     report = out_dir / "report.html"
     with io.atomic_path(report) as temporary:
         temporary.write_text(html_page(f"jamrheo reproduce {preset.name}", body))
-    header = (f"# Claims of Hatano's paper: preset `{preset.name}`\n\n"
+    heading = "Overdamped claims" if overdamped else "Claims of Hatano's paper"
+    header = (f"# {heading}: preset `{preset.name}`\n\n"
               + "".join(f"- {key}: {value}\n" for key, value in session.items()))
     with io.atomic_path(out_dir / "claims.md") as temporary:
         temporary.write_text(claims_markdown(claims, header))

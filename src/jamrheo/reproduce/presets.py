@@ -307,9 +307,11 @@ def describe_preset(preset: Preset, workers: int = DEFAULT_WORKERS) -> str:
     if getattr(campaign, "target_error", None) is not None:
         lines.append(f"  max strain {_schedule_text(getattr(campaign, 'max_strain', None))}  (production extended "
                      f"until the relative error of S, P_zz, T <= {campaign.target_error:g})")
+    static = (f"static packings: {len(preset.static_phi)} phi x {len(preset.options.static_seeds)} seeds per model"
+              if campaign.dynamics == "inertial" else "no static packings (a claim of the inertial paper)")
+    dynamics = "" if campaign.dynamics == "inertial" and campaign.dim == 3 else f"; {campaign.dim}D {campaign.dynamics}"
     lines += [
-        f"  points     {cost.points}; static packings: {len(preset.static_phi)} phi x "
-        f"{len(preset.options.static_seeds)} seeds per model",
+        f"  points     {cost.points}; {static}{dynamics}",
         f"  cost       {cost.core_hours[0]:.3g}-{cost.core_hours[1]:.3g} core-hours on this machine ({by_model}); "
         f"{_hours_text(cost.wall_hours(workers))} wall on {workers} cores",
     ]

@@ -1,0 +1,98 @@
+"""The overdamped presets: their claims (beta, Delta, phi_J, xi) and the pipeline end to end in 2D."""
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from jamrheo.reproduce.claims import AGREES, DISAGREES, UNDETERMINED, ClaimInputs, claim_correlation_length
+from jamrheo.reproduce.overdamped_claims import OT_BETA, OT_DELTA, OT_PHI_J, evaluate_overdamped_claims
+from jamrheo.reproduce.presets import load_preset
+
+#: a 2D overdamped reproduction that runs in seconds: N = 100 disks, two area fractions per branch, two rates
+TINY_OT2D = {
+    "name": "tiny-ot2d", "models": ["linear"], "dynamics": "overdamped", "dim": 2,
+    "phi": [0.80, 0.82, 0.86, 0.88], "rates": [2e-2, 5e-2], "n": 100, "strain": 0.3, "transient": 0.1,
+    "checkpoint_seconds": 30, "reproduce": {"purpose": "a test", "analysis": {"bootstrap": 3, "phi_j": 0.8415}},
+}
+
+
+def payload(beta, delta, phi_j, error=0.05):
+    exponent = {"model": "linear", "observable": "shear_stress", "a": delta, "a_err": error, "a_sys": error,
+                "beta": beta, "beta_err": error, "beta_sys": error, "phi_j_fit": phi_j, "phi_j_fit_err": 0.001,
+                "phi_j_fit_sys": 0.001}
+    return {"exponents": [exponent, {**exponent, "observable": "pressure_zz"}],
+            "olsson_teitel": {"linear": {"beta": beta, "beta_err": error, "delta": delta, "delta_err": error}}}
+
+
+def test_overdamped_claims_agree_with_olsson_teitel_numbers_and_disagree_when_shifted():
+    agreeing = evaluate_overdamped_claims(ClaimInputs([], payload(OT_BETA[0], OT_DELTA[0], OT_PHI_J), {}, OT_PHI_J,
+                                                      ["linear"]), 2)
+    assert [claim.number for claim in agreeing] == [1, 2, 3, 4]
+    assert [claim.verdict for claim in agreeing[:3]] == [AGREES] * 3
+    assert agreeing[3].verdict == UNDETERMINED  # no xi in an empty table
+    inertial_like = evaluate_overdamped_claims(ClaimInputs([], payload(0.7, OT_DELTA[0], 0.80), {}, OT_PHI_J,
+                                                           ["linear"]), 2)
+    assert inertial_like[0].verdict == DISAGREES and inertial_like[2].verdict == DISAGREES
+    # in 3D there is no published Delta: reported, not judged; phi_J against Hatano's window
+    three_d = evaluate_overdamped_claims(ClaimInputs([], payload(1.7, 1.0, 0.6465), {}, 0.646, ["linear"]), 3)
+    assert three_d[0].verdict == AGREES and three_d[1].verdict == UNDETERMINED and three_d[2].verdict == AGREES
+
+
+def xi_rows(rate_exponent, density_exponent, phi_j=0.646, error=0.02):
+    """xi = 0.05 gamma^rate_exponent |Phi|^density_exponent exactly below phi_J, with relative error bars ``error``
+    (interior minima): the slopes are exact, so the verdicts test the routing of the numbers, not the noise."""
+    rows = []
+    for phi in (0.60, 0.62, 0.63, 0.64, 0.645):
+        for rate in (1e-4, 1e-3, 1e-2):
+            xi = 0.05 * rate**rate_exponent * (phi_j - phi) ** density_exponent
+            rows.append({"model": "linear", "phi": phi, "rate": rate, "correlation_length_at_box_limit": False,
+                         "correlation_length": xi,
+                         "correlation_length_err": error * xi})
+    return rows
+
+
+def test_correlation_length_claim_reads_both_slopes():
+    good = claim_correlation_length(ClaimInputs(xi_rows(-0.25, -0.5), None, {}, 0.646, ["linear"]), 9)
+    assert [check.verdict for check in good.checks] == [AGREES, AGREES], [check.reason for check in good.checks]
+    assert good.checks[0].value == pytest.approx(-0.25, abs=0.05) and good.checks[1].value == pytest.approx(-0.5,
+                                                                                                           abs=0.05)
+    bad = claim_correlation_length(ClaimInputs(xi_rows(-0.6, -1.2), None, {}, 0.646, ["linear"]), 9)
+    assert [check.verdict for check in bad.checks] == [DISAGREES, DISAGREES]
+    limited = [{**row, "correlation_length_at_box_limit": True} for row in xi_rows(-0.25, -0.5)]
+    box_bound = claim_correlation_length(ClaimInputs(limited, None, {}, 0.646, ["linear"]), 9)
+    assert all(check.verdict == UNDETERMINED for check in box_bound.checks)
+    assert "box limit" in box_bound.checks[0].reason
+
+
+def test_shipped_overdamped_presets_are_what_the_issue_asks():
+    three_d, two_d = load_preset("overdamped-3d"), load_preset("ot2d")
+    assert (three_d.campaign.dynamics, three_d.campaign.dim) == ("overdamped", 3)
+    assert (two_d.campaign.dynamics, two_d.campaign.dim) == ("overdamped", 2)
+    assert two_d.options.analysis_options().phi_j == OT_PHI_J
+    below = [phi for phi in two_d.campaign.phi if phi < OT_PHI_J]
+    assert len(below) >= 4 and len(two_d.campaign.phi) - len(below) >= 4
+
+
+def test_2d_overdamped_reproduction_end_to_end(tmp_path):
+    from jamrheo.reproduce.presets import dump_toml
+
+    preset_file = tmp_path / "tiny-ot2d.toml"
+    preset_file.write_text(dump_toml(TINY_OT2D))
+    out = tmp_path / "out"
+    result = subprocess.run([sys.executable, "-m", "jamrheo", "reproduce", "--preset", str(preset_file), "--out",
+                             str(out), "--workers", "2", "--quiet"], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    claims = json.loads((out / "claims.json").read_text())["claims"]
+    assert [claim["number"] for claim in claims] == [1, 2, 3, 4]
+    assert "Overdamped claims" in (out / "claims.md").read_text()
+    assert not (out / "static_pressure.json").exists()  # a claim of the inertial paper only
+    report = (out / "report.html").read_text()
+    assert "2D overdamped dynamics" in report and "Static pressure" not in report
+    rows = (out / "results.csv").read_text().splitlines()
+    assert "correlation_length" in rows[0] and len(rows) == 1 + 8
+    analysis = json.loads((out / "exponents.json").read_text())
+    ot = analysis["olsson_teitel"].get("linear")  # eight points of a tiny run may leave OT's fit too few
+    assert (ot is not None and math.isfinite(ot["beta"])) or any("Olsson-Teitel" in e for e in analysis["errors"])

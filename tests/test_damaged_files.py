@@ -3,8 +3,6 @@ of the whole sweep; a failed write (disk full) leaves the previous file intact."
 
 import errno
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -13,19 +11,7 @@ import jamrheo.io
 from jamrheo.campaign import load_campaign
 from jamrheo.config import RunConfig
 from jamrheo.run import load_checkpoint, save_checkpoint, simulate_state_point
-
-TWO_POINTS = """
-models = ["linear"]
-phi = [0.6, 0.62]
-rates = [2e-2]
-n = 60
-strain = 0.3
-transient = 0.1
-"""
-
-
-def run_cli(*arguments):
-    return subprocess.run([sys.executable, "-m", "jamrheo", *arguments], capture_output=True, text=True, timeout=600)
+from tiny_campaigns import TWO_POINTS, run_cli
 
 
 def assert_no_traceback(result) -> None:

@@ -1,8 +1,6 @@
 """State-point identity across code versions: resolved parameters, physics versions, stores of earlier versions."""
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import h5py
@@ -12,20 +10,9 @@ import jamrheo.config
 from jamrheo.campaign import load_campaign, point_statuses
 from jamrheo.config import PHYSICS_VERSION, RunConfig
 from jamrheo.run import TIMING_FIELDS, load_checkpoint, simulate_state_point
+from tiny_campaigns import TWO_POINTS, run_cli
 
-TWO_POINTS = """
-models = ["linear"]
-phi = [0.6, 0.62]
-rates = [2e-2]
-n = 60
-strain = 0.3
-transient = 0.1
-"""
 CONFIG = RunConfig(n=60, phi=0.6, rate=2e-2, strain=0.3, transient=0.1)
-
-
-def run_cli(*arguments):
-    return subprocess.run([sys.executable, "-m", "jamrheo", *arguments], capture_output=True, text=True, timeout=600)
 
 
 def physics(summary: dict) -> dict:

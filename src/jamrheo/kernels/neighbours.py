@@ -163,3 +163,20 @@ def list_needs_rebuild(displacement, strain_since_build, reach_max_diameter, ski
         if d2 > max2:
             max2 = d2
     return 2.0 * np.sqrt(max2) + abs(strain_since_build) * reach_max_diameter >= skin
+
+
+@njit(cache=True, inline="always")
+def refresh_list(positions, diameters, box, shear_offset, skin, displacement, strain, strain_at_build,
+                 reach_max_diameter, neighbour_start, neighbour_index):
+    """The integrators' list maintenance: rebuild when ``list_needs_rebuild`` says so (resetting ``displacement``).
+
+    Returns ``(neighbour_start, neighbour_index, strain_at_build, rebuilt, status)``; on a failed build the status
+    is not STATUS_OK and the caller stops.
+    """
+    if not list_needs_rebuild(displacement, strain - strain_at_build, reach_max_diameter, skin):
+        return neighbour_start, neighbour_index, strain_at_build, False, STATUS_OK
+    start, index, status = build_cell_list(positions, diameters, box, shear_offset, skin)
+    if status != STATUS_OK:
+        return start, index, strain_at_build, False, status
+    displacement[:, :] = 0.0
+    return start, index, strain, True, STATUS_OK

@@ -24,7 +24,7 @@ from numba import njit
 from jamrheo.kernels import STATUS_NONFINITE, STATUS_OK
 from jamrheo.kernels.contacts import contact_forces
 from jamrheo.kernels.geometry import drift, shear_offset_at
-from jamrheo.kernels.neighbours import build_cell_list, list_needs_rebuild
+from jamrheo.kernels.neighbours import refresh_list
 from jamrheo.kernels.samples import COL_KINETIC, COL_P_YZ, write_sample
 
 
@@ -97,12 +97,13 @@ def advance(
             predicted[i, 1] = cy + half_dt * forces[i, 1] * inverse_masses[i]
             predicted[i, 2] = cz + half_dt * forces[i, 2] * inverse_masses[i]
 
-        if list_needs_rebuild(displacement, strain_new - strain_at_build, reach_max_diameter, skin):
-            neighbour_start, neighbour_index, status = build_cell_list(positions, diameters, box, offset, skin)
-            if status != STATUS_OK:
-                return neighbour_start, neighbour_index, strain_at_build, n_rebuilds, n_samples, k + 1, status
-            displacement[:, :] = 0.0
-            strain_at_build = strain_new
+        neighbour_start, neighbour_index, strain_at_build, rebuilt, status = refresh_list(
+            positions, diameters, box, offset, skin, displacement, strain_new, strain_at_build, reach_max_diameter,
+            neighbour_start, neighbour_index,
+        )
+        if status != STATUS_OK:
+            return neighbour_start, neighbour_index, strain_at_build, n_rebuilds, n_samples, k + 1, status
+        if rebuilt:
             n_rebuilds += 1
 
         sampling = step % sample_every == 0

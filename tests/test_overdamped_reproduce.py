@@ -91,6 +91,10 @@ def test_2d_overdamped_reproduction_end_to_end(tmp_path):
     assert not (out / "static_pressure.json").exists()  # a claim of the inertial paper only
     report = (out / "report.html").read_text()
     assert "2D overdamped dynamics" in report and "Static pressure" not in report
+    assert "Beyond the paper: μ(I) and the correlation length" in report
+    for name in ("mu_i", "correlation_length"):  # μ(J) here (viscous number), and ξ against γ
+        assert (out / "figures" / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert (out / "figures" / f"{name}.pdf").exists()
     rows = (out / "results.csv").read_text().splitlines()
     assert "correlation_length" in rows[0] and len(rows) == 1 + 8
     analysis = json.loads((out / "exponents.json").read_text())

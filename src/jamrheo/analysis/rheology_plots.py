@@ -1,4 +1,5 @@
-"""Figures of the mu(I) rheology (matplotlib only here, with the helpers and conventions of ``analysis.plots``).
+"""Figures of the mu(I) rheology and of the correlation length (matplotlib only here, with the helpers and
+conventions of ``analysis.plots``).
 
 One panel per model, in the order of the ``datasets`` mapping; one colour per φ (the colours of ``plots``),
 filled symbols on the flowing branch φ < φ_J, open ones above; error bars on both axes; the fitted local
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -54,6 +56,49 @@ def mu_i_figure(datasets: Mapping[str, MuIData], fits: Mapping[str, MuIFit | Non
                       rf"$\chi^2$/dof = {fit.chi2_red:.2g}")
         axis.set(xscale="log", xlabel=NUMBER_LABELS[data.dynamics], ylabel=r"$\mu = S/P_{zz}$",
                  title=_title(index, model, panel_labels, detail))
+        axis.title.set_fontsize(9)
+        axis.legend(fontsize=6, ncol=2)
+    figure.tight_layout()
+    return _save(figure, target)
+
+
+def correlation_length_figure(rows: list[dict[str, Any]], models: list[str], target: Path,
+                              panel_labels: bool = False) -> list[Path] | None:
+    """ξ against γ per model, one colour per φ (filled: an interior minimum of C; open: no minimum before L/2, ξ
+    only a lower bound), with the box limit L/2 dotted and a γ^−0.25 guide (Hatano's statement). None when no row
+    has a ξ (runs made before it was measured)."""
+    from jamrheo.analysis.table import model_of
+
+    with_xi = [row for row in rows if np.isfinite(float(row.get("correlation_length", np.nan)))]
+    if not with_xi:
+        return None
+    plt = _pyplot()
+    figure, axes = plt.subplots(1, len(models), figsize=(5.0 * len(models), 4.2), squeeze=False)
+    colours = _colours(np.array([float(row["phi"]) for row in with_xi]))
+    for index, (axis, model) in enumerate(zip(axes[0], models, strict=True)):
+        chosen = [row for row in with_xi if model_of(row) == model]
+        for phi in sorted({float(row["phi"]) for row in chosen}):
+            points = sorted((row for row in chosen if float(row["phi"]) == phi), key=lambda row: float(row["rate"]))
+            rate = np.array([float(row["rate"]) for row in points])
+            xi = np.array([float(row["correlation_length"]) for row in points])
+            error = np.array([float(row.get("correlation_length_err", np.nan)) for row in points])
+            interior = np.array([row.get("correlation_length_at_box_limit") is False for row in points])
+            colour = colours[phi]
+            axis.errorbar(rate[interior], xi[interior], yerr=error[interior], marker="o", markersize=3, capsize=1.5,
+                          color=colour, linestyle="-", lw=0.6, label=f"φ = {phi:g}")
+            axis.plot(rate[~interior], xi[~interior], marker="^", markersize=4, markerfacecolor="none",
+                      color=colour, linestyle="none")
+        halves = [float(row["correlation_length_box_half"]) for row in chosen if "correlation_length_box_half" in row]
+        if halves:
+            axis.axhline(float(np.median(halves)), color="grey", lw=0.8, linestyle=":", label="L/2")
+        if chosen:
+            rates = np.array([float(row["rate"]) for row in chosen])
+            guide = np.logspace(np.log10(rates.min()), np.log10(rates.max()), 20)
+            anchor = float(np.nanmedian([float(row["correlation_length"]) for row in chosen]))
+            axis.plot(guide, anchor * (guide / np.sqrt(rates.min() * rates.max())) ** -0.25, color="k", lw=0.8,
+                      linestyle="--", label=r"$\gamma^{-0.25}$")
+        axis.set(xscale="log", yscale="log", xlabel=r"shear rate $\gamma$", ylabel=r"correlation length $\xi$",
+                 title=_title(index, model, panel_labels, "open: no minimum before L/2"))
         axis.title.set_fontsize(9)
         axis.legend(fontsize=6, ncol=2)
     figure.tight_layout()

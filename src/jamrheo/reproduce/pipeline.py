@@ -383,6 +383,7 @@ def analyze_and_report(
     inputs = ClaimInputs(rows, payload, static, options.phi_j, campaign.models)
     claims = evaluate_overdamped_claims(inputs, campaign.dim) if overdamped else evaluate_claims(inputs)
     figures = paper_figures(rows, payload, campaign.models, out_dir / "figures")
+    beyond = _rheology_figures(rows, campaign, options.phi_j, out_dir / "figures")
     session = session or {}
     summary = (f"Preset <b>{html.escape(preset.name)}</b> ({html.escape(preset.source)}): "
                f"{html.escape(preset.options.purpose)}. "
@@ -409,6 +410,8 @@ def analyze_and_report(
 {claims_html(claims)}
 <h2>Figures</h2>
 {"".join(embedded_figure(figure.png, figure.spec.title, figure.spec.caption) for figure in figures)}
+<h2>Beyond the paper: μ(I) and the correlation length</h2>
+{"".join(embedded_figure(png, title, caption) for png, title, caption in beyond) or "<p>No μ(I) or ξ data.</p>"}
 {"" if overdamped else "<h2>Static pressure (claim 5)</h2>" + _static_section(static, campaign.n,
                                                                               preset.options.static_seeds)}
 <h2>Run metadata</h2>
@@ -426,7 +429,42 @@ def analyze_and_report(
     with io.atomic_path(out_dir / "claims.md") as temporary:
         temporary.write_text(claims_markdown(claims, header))
     io.write_json(out_dir / "claims.json", {"preset": preset.name, "claims": _json_safe(claims_json(claims))})
-    return claims, report, analysis_error, computed, [path for figure in figures for path in (figure.png, figure.pdf)]
+    drawn = [path for figure in figures for path in (figure.png, figure.pdf)]
+    drawn += [path for png, _, _ in beyond for path in (png, png.with_suffix(".pdf"))]
+    return claims, report, analysis_error, computed, drawn
+
+
+def _rheology_figures(rows: list[dict[str, Any]], campaign: Any, phi_j: float, figures_dir: Path
+                      ) -> list[tuple[Path, str, str]]:
+    """The μ(I) (overdamped: μ(J)) and ξ(γ) figures: (png, title, caption) of those that have data."""
+    from jamrheo.analysis.collapse import CollapseError
+    from jamrheo.analysis.mu_i import MuIFit, fit_mu_i, mu_i_data
+    from jamrheo.analysis.rheology_plots import correlation_length_figure, mu_i_figure
+
+    drawn = []
+    models = list(campaign.models)
+    try:
+        datasets = {model: mu_i_data(rows, model, campaign.dynamics) for model in models}
+    except CollapseError:
+        datasets = {}
+    if datasets:
+        fits: dict[str, MuIFit | None] = {}
+        for model, data in datasets.items():
+            try:
+                fits[model] = fit_mu_i(data, phi_j)
+            except CollapseError:
+                fits[model] = None
+        png = mu_i_figure(datasets, fits, figures_dir / "mu_i", phi_j, panel_labels=True)[0]
+        number = "J = ζ_b γ/P_zz" if campaign.dynamics == "overdamped" else "I = γ d̄ √(ρ/P_zz)"
+        drawn.append((png, "μ(I): friction coefficient against the dimensionless rate",
+                      f"μ = S/P_zz against {number}; the local rheology μ₁ + (μ₂ − μ₁)/(1 + I₀/I) fitted on the "
+                      "flowing branch φ < φ_J (docs/analysis.md)."))
+    xi = correlation_length_figure(rows, models, figures_dir / "correlation_length", panel_labels=True)
+    if xi is not None:
+        drawn.append((xi[0], "Correlation length ξ against γ",
+                      "ξ from the minimum of the transverse velocity correlation C(Δy) (claim 9); open symbols: no "
+                      "minimum before L/2 (ξ ≥ L/2); dotted: L/2; dashed: Hatano's γ^−0.25."))
+    return drawn
 
 
 def _json_safe(value: Any) -> Any:

@@ -23,7 +23,8 @@ def test_report_displays_every_figure_and_table_in_chromium(tmp_path):
     sync_api = _playwright()
     table = write_paper_like_table(tmp_path / "results.csv")
     claims, report, analysis_error, _, figures = analyze_and_report(tmp_path, table, load_preset(TINY_PRESET))
-    assert analysis_error is None and len(figures) == 10  # Figs. 1-5, PNG and PDF
+    # Figs. 1-5 and the mu(I) figure, PNG and PDF (the paper-like table has no xi: no xi figure)
+    assert analysis_error is None and len(figures) == 12
 
     with sync_api.sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
@@ -35,13 +36,13 @@ def test_report_displays_every_figure_and_table_in_chromium(tmp_path):
             images = page.evaluate(
                 "Array.from(document.images, image => ({alt: image.alt, complete: image.complete,"
                 " width: image.naturalWidth, shown: image.getBoundingClientRect().width}))")
-            assert [image["alt"][:6] for image in images] == [f"Fig. {number}" for number in range(1, 6)]
+            assert [image["alt"][:6] for image in images] == [f"Fig. {number}" for number in range(1, 6)] + ["μ(I): "]
             for image in images:  # decoded by the browser, and laid out with a size
                 assert image["complete"] and image["width"] > 0 and image["shown"] > 0, image
             # the exponent table (6 rows: 2 models x 3 observables, ours beside Table I) and the claims tables
             assert page.locator("table#exponents tr").count() == 1 + 6
             assert "Table I" in page.locator("table#exponents").inner_text()
-            assert page.locator("table#claims-summary tr").count() == 1 + 8
+            assert page.locator("table#claims-summary tr").count() == 1 + 9  # the paper's eight and xi
             assert page.locator("table#claims tr").count() == 1 + sum(len(claim.checks) for claim in claims)
             summary = page.locator("table#claims-summary").inner_text()
             for claim in claims:

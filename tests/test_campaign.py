@@ -91,6 +91,10 @@ def test_rate_ranges_and_strain_per_decade():
     # a range whose max is off the grid stops below it, never beyond
     off_grid = CampaignConfig(models=["linear"], phi=[0.6], rates={"min": 1e-4, "max": 2e-2, "per_decade": 3})
     assert max(off_grid.rate_values()) <= 2e-2 and len(off_grid.rate_values()) == 7
+    # nor does the rounding to six significant figures carry a value past max (or below min)
+    from jamrheo.campaign import RateRange
+
+    assert RateRange(min=1.2345675e-3, max=1.2345675e-3).values() == [1.2345675e-3]
 
 
 def test_task_keys_differ_between_stores_with_identical_state_points(tmp_path):

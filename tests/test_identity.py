@@ -134,3 +134,33 @@ def test_points_of_another_physics_version_are_stale_kept_out_and_recomputed_on_
     assert recomputed_summary["physics_version"] == PHYSICS_VERSION
     assert physics(recomputed_summary) == physics(original)  # the same physics, computed again
     assert old.id in (campaign.root / "runs.csv").read_text()
+
+
+def test_a_legacy_job_with_a_format_2_checkpoint_is_adopted_and_resumed_bit_for_bit(tmp_path):
+    """The path the quick reproduction took: a job of an earlier version (unresolved state point) holding a format-2
+    checkpoint is matched by its checkpoint, moved to its resolved state point by the sweep and resumed."""
+    path = tmp_path / "campaign.toml"
+    path.write_text(TWO_POINTS.replace("phi = [0.6, 0.62]", "phi = [0.6]"))
+    campaign = load_campaign(path)
+    ((config, job),) = campaign.jobs()
+    reference = simulate_state_point(config, progress=False)
+    checkpoint = checkpoint_of(config, Path(job.path) / "checkpoint.h5")
+    unresolved = RunConfig(**{key: value for key, value in config.model_dump().items()
+                              if key not in ("dt", "skin", "sample_every", "stiffness", "exponent", "drag")})
+    legacy = {key: value for key, value in unresolved.model_dump(mode="json").items()
+              if key not in ("dynamics", "dim", "drag", "target_error", "max_strain")}  # fields added since
+    with h5py.File(checkpoint, "r+") as handle:
+        handle.attrs["format"] = 2
+        handle.attrs["config"] = json.dumps(legacy, sort_keys=True)
+        del handle.attrs["physics_version"]
+    resolved_id = job.id
+    job.statepoint = legacy
+    assert job.id != resolved_id and [status.job_id for status in point_statuses(campaign)] == [job.id]
+
+    swept = run_cli("sweep", str(path), "--workers", "1", "--quiet")
+    assert swept.returncode == 0 and "ran 1 point(s); 1/1 done" in swept.stdout, swept.stdout + swept.stderr
+    ((_, adopted),) = campaign.jobs()
+    assert adopted.id == resolved_id and sorted(job.id for job in campaign.project()) == [resolved_id]
+    summary = json.loads((Path(adopted.path) / "summary.json").read_text())
+    expected = json.loads(json.dumps(physics(reference.summary)))  # through JSON, as the file went
+    assert physics(summary) == expected

@@ -100,3 +100,15 @@ def test_2d_overdamped_reproduction_end_to_end(tmp_path):
     analysis = json.loads((out / "exponents.json").read_text())
     ot = analysis["olsson_teitel"].get("linear")  # eight points of a tiny run may leave OT's fit too few
     assert (ot is not None and math.isfinite(ot["beta"])) or any("Olsson-Teitel" in e for e in analysis["errors"])
+
+
+def test_a_seed_at_the_box_limit_makes_the_combined_xi_a_lower_bound():
+    from jamrheo.analysis.table import combine_runs
+
+    runs = [{"model": "linear", "phi": 0.64, "rate": 1e-3, "n": 500, "inputs.seed": seed, "job_id": str(seed),
+             "correlation_length": xi, "correlation_length_err": 0.2, "correlation_length_at_box_limit": limit,
+             "stationary": True}
+            for seed, xi, limit in ((1, 3.0, False), (2, 4.1, True))]
+    (combined,) = combine_runs(runs)
+    assert combined["correlation_length_at_box_limit"] is True  # any seed's lower bound, not all()
+    assert combined["stationary"] is True  # flags that are good when true still take all()

@@ -136,6 +136,10 @@ def _run(arguments: argparse.Namespace) -> int:
     except (SimulationError, ValueError) as error:
         print(f"jamrheo: error: {error}", file=sys.stderr)
         return 1
+    except OSError as error:  # a failed write (disk full, ENOSPC): the last checkpoint is intact, rerun to resume
+        print(f"jamrheo: error: --out: cannot write in {arguments.out} ({error.strerror or error}); the last "
+              "checkpoint is intact: free space and run the same command again to resume", file=sys.stderr)
+        return 1
     print(
         f"S = {summary['shear_stress']:.6g} ± {summary['shear_stress_err']:.2g}   "
         f"P_zz = {summary['pressure_zz']:.6g} ± {summary['pressure_zz_err']:.2g}   "

@@ -23,6 +23,8 @@ MODEL_PRESETS: dict[str, dict[str, float]] = {
 #: every checkpoint and summary: a checkpoint of another version is refused, a result of another version is
 #: reported as stale and kept out of the results tables (docs/campaigns.md, "Identity").
 PHYSICS_VERSION = 1
+#: The physics version of files written before versions were recorded (summaries, checkpoints of format 2).
+UNRECORDED_PHYSICS_VERSION = 1
 
 #: Upper bound of the volume fraction for random initial placement followed by FIRE relaxation.
 PHI_MAX = 0.74
@@ -251,6 +253,7 @@ class RunConfig(BaseModel):
             "dt": self.time_step, "skin": self.skin_length, "sample_every": self.sampling_interval,
             "stiffness": contact.stiffness, "exponent": contact.exponent, "drag": self.drag_coefficient,
             "damping": contact.damping,
+            "max_strain": self.max_production_strain if self.target_error is not None else None,
         })
 
     def identity(self) -> dict[str, Any]:
@@ -270,10 +273,12 @@ class RunConfig(BaseModel):
 
     def default_dt(self) -> float:
         """Inertial: smallest binary contact time (two small particles) / STEPS_PER_CONTACT. Overdamped: the
-        relaxation time drag / k_eff of one contact (k_eff linearised at REFERENCE_OVERLAP) / STEPS_PER_RELAXATION.
+        time drag / k_eff (one particle against a fixed contact; a free pair relaxes twice as fast; k_eff linearised
+        at REFERENCE_OVERLAP) / STEPS_PER_RELAXATION.
         Explicit Euler needs dt lambda_max < 2, and Gershgorin bounds lambda_max <= 2 z k_eff / drag for z contacts
         of a particle, so this dt is stable below z = STEPS_PER_RELAXATION contacts of stiffness k_eff;
-        tests/test_overdamped.py checks the convergence in dt."""
+        tests/test_overdamped.py checks the convergence in dt. For Hertz, k_eff grows as delta^1/2: at delta = 0.05 d
+        the bound falls to z < 9, and an instability beyond it is caught by the overlap guard, not prevented."""
         contact = self.contact_model
         if self.dynamics == "overdamped":
             stiffness = contact.exponent * contact.stiffness * REFERENCE_OVERLAP ** (contact.exponent - 1.0)
@@ -297,12 +302,19 @@ class RunConfig(BaseModel):
         return self.steps_for_strain(self.strain)
 
     @property
+    def max_production_strain(self) -> float:
+        """Production strain at most: ``max_strain`` (or DEFAULT_MAX_STRAIN_FACTOR x ``strain``) with
+        ``target_error``, else ``strain``."""
+        if self.target_error is None:
+            return self.strain
+        return self.max_strain if self.max_strain is not None else DEFAULT_MAX_STRAIN_FACTOR * self.strain
+
+    @property
     def max_production_steps(self) -> int:
-        """Production steps at most: ``max_strain`` (or its default) with ``target_error``, else ``strain``."""
+        """Production steps at most (``max_production_strain``)."""
         if self.target_error is None:
             return self.production_steps
-        cap = self.max_strain if self.max_strain is not None else DEFAULT_MAX_STRAIN_FACTOR * self.strain
-        return self.steps_for_strain(cap)
+        return self.steps_for_strain(self.max_production_strain)
 
     @property
     def transient_steps(self) -> int:

@@ -18,6 +18,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+#: Names of a run's files in its output directory (``jamrheo run --out``, or a campaign job's directory).
+CHECKPOINT_FILE = "checkpoint.h5"
+SUMMARY_FILE = "summary.json"
+
 
 @contextmanager
 def atomic_path(target: Path, replace: bool = True) -> Iterator[Path]:

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from jamrheo import io
-from jamrheo.config import MIN_PRODUCTION_SAMPLES, PHYSICS_VERSION, RunConfig
+from jamrheo.config import MIN_PRODUCTION_SAMPLES, PHYSICS_VERSION, UNRECORDED_PHYSICS_VERSION, RunConfig
 from jamrheo.correlation_length import correlation_bins, correlation_curve, correlation_length
 from jamrheo.engine import (
     SAMPLE_COLUMNS,
@@ -38,16 +38,16 @@ from jamrheo.statistics import detect_stationarity, time_average
 
 #: Particle-steps per compiled call: about a second of work, so the bar moves and checkpoints are timely.
 CHUNK_PARTICLE_STEPS = 5_000_000
-CHECKPOINT_NAME = "checkpoint.h5"
+CHECKPOINT_NAME = io.CHECKPOINT_FILE
 #: Format 3 keys a checkpoint by the run's resolved identity and records the physics version; format 2 (the
 #: unresolved parameters, physics version 1) is still read.
 CHECKPOINT_FORMAT = 3
 READABLE_CHECKPOINT_FORMATS = (2, 3)
 #: The transverse velocity correlation C(dy) (``kernels.velocity_correlation``) is accumulated this many times
 #: over a production run of ``strain`` (at the same interval through an extension), in blocks of
-#: CORRELATION_BLOCK measurements, pairs in a tube of half-width CORRELATION_TUBE [d] binned every
-#: CORRELATION_BIN [d]: about a tenth of a strain unit per block at the default strains, and C(0) averaged over
-#: every particle.
+#: CORRELATION_BLOCK measurements (a tenth of the production strain per block), pairs in a tube of half-width
+#: CORRELATION_TUBE [d], binned in bins of about CORRELATION_BIN [d]: the width is Ly/2 over a whole number of
+#: bins, so that the last bin ends at Ly/2 and a minimum at the box limit is reported as ξ >= Ly/2 exactly.
 CORRELATION_MEASUREMENTS = 400
 CORRELATION_BLOCK = 40
 CORRELATION_TUBE = 0.5
@@ -192,14 +192,16 @@ class _CorrelationBlocks:
     measurements (the last row may be incomplete)."""
 
     n_bins: int
+    bin_width: float
     sums: NDArray[np.float64]
     counts: NDArray[np.float64]
     measurements: int = 0
 
     @classmethod
     def empty(cls, box_y: float) -> _CorrelationBlocks:
-        n_bins = correlation_bins(box_y, CORRELATION_BIN)
-        return cls(n_bins, np.zeros((0, n_bins)), np.zeros((0, n_bins)))
+        bin_width = 0.5 * box_y / math.ceil(0.5 * box_y / CORRELATION_BIN)
+        n_bins = correlation_bins(box_y, bin_width)
+        return cls(n_bins, bin_width, np.zeros((0, n_bins)), np.zeros((0, n_bins)))
 
     def add(self, simulation: ShearSimulation) -> None:
         block = self.measurements // CORRELATION_BLOCK
@@ -208,16 +210,17 @@ class _CorrelationBlocks:
             self.counts = np.vstack([self.counts, np.zeros(self.n_bins)])
         system = simulation.system
         accumulate_transverse_correlation(system.positions, simulation.peculiar_velocities, system.box,
-                                          simulation.shear_offset, CORRELATION_TUBE, CORRELATION_BIN,
+                                          simulation.shear_offset, CORRELATION_TUBE, self.bin_width,
                                           self.sums[block], self.counts[block])
         self.measurements += 1
 
     def summary(self, box_y: float) -> dict[str, Any]:
         """xi from the complete blocks (NaN with the reason when there are fewer than two, or no minimum)."""
         complete = self.measurements // CORRELATION_BLOCK
-        result: dict[str, Any] = {"correlation_blocks": complete, "correlation_length_box_half": 0.5 * box_y}
+        result: dict[str, Any] = {"correlation_blocks": complete, "correlation_length_box_half": 0.5 * box_y,
+                                  "correlation_measurements": self.measurements}
         try:
-            curves = [correlation_curve(self.sums[k], self.counts[k], CORRELATION_BIN) for k in range(complete)]
+            curves = [correlation_curve(self.sums[k], self.counts[k], self.bin_width) for k in range(complete)]
             if not curves:
                 raise ValueError("no complete block of measurements")
             estimate = correlation_length([curve for _, curve in curves], curves[0][0])
@@ -309,7 +312,7 @@ def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
         if written_format not in READABLE_CHECKPOINT_FORMATS:
             raise CheckpointError(f"{path} was written by another version of jamrheo (checkpoint format "
                                   f"{written_format}, this one reads {READABLE_CHECKPOINT_FORMATS}); {remedy}")
-        physics_version = int(handle.attrs.get("physics_version", 1))
+        physics_version = int(handle.attrs.get("physics_version", UNRECORDED_PHYSICS_VERSION))
         if physics_version != PHYSICS_VERSION:
             raise CheckpointError(f"{path} was written by physics version {physics_version}, this is "
                                   f"{PHYSICS_VERSION}: its trajectory cannot be continued with other physics; "
@@ -345,7 +348,7 @@ def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
     # a checkpoint written before the correlation was measured resumes with it measured from then on
     correlation = _CorrelationBlocks.empty(float(simulation.system.box[1]))
     if correlation_saved is not None:
-        correlation = _CorrelationBlocks(correlation.n_bins, *correlation_saved)
+        correlation = _CorrelationBlocks(correlation.n_bins, correlation.bin_width, *correlation_saved)
     return _Progress(simulation, relaxation, production_steps, chunks, frames, engine_seconds, extensions,
                      correlation)
 
@@ -442,7 +445,7 @@ def simulate_state_point(
     series["transverse_correlation_counts"] = correlation.counts
     series["transverse_correlation_separations"] = correlation_curve(correlation.sums.sum(axis=0),
                                                                      np.maximum(correlation.counts.sum(axis=0), 1.0),
-                                                                     CORRELATION_BIN)[0]
+                                                                     correlation.bin_width)[0]
     summary.update({
         "inputs": config.identity(),
         "physics_version": PHYSICS_VERSION,
@@ -504,6 +507,6 @@ def run_state_point(
     )
     if result.frames:
         io.write_gsd(out / "trajectory.gsd", result.frames, result.diameters, result.masses)
-    io.write_json(out / "summary.json", result.summary, replace=False)
+    io.write_json(out / io.SUMMARY_FILE, result.summary, replace=False)
     checkpoint.unlink(missing_ok=True)
     return result.summary

@@ -123,13 +123,20 @@ def _same(values: list[Any]) -> bool:
     return all(value == first for value in values)
 
 
-def _merged(values: list[Any]) -> Any:
+#: Flags that are bad when true (the others, such as ``stationary`` or ``target_met``, are good when true): a
+#: combined row carries the flag if any run does.
+BAD_WHEN_TRUE = frozenset({"correlation_length_at_box_limit"})
+
+
+def _merged(values: list[Any], column: str = "") -> Any:
     """One value for a column that differs between the runs of a state point.
 
     Flags are combined so that the state point is no better than its worst run (booleans: all true; JSON lists
     such as ``errors_unconverged``: their union); other numbers are averaged (run statistics: steps, wall time,
     correlation strains); anything else becomes the JSON list of the distinct values.
     """
+    if column in BAD_WHEN_TRUE:  # a lower bound among the seeds makes the combined value a lower bound
+        return any(value is True for value in values)
     if all(isinstance(value, bool) for value in values):
         return all(values)
     if all(isinstance(value, str) and value.startswith("[") for value in values):
@@ -177,7 +184,7 @@ def combine_runs(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     f"results table: the runs of {key[0]} phi = {key[1]:g}, rate = {key[2]:g} differ in {column} "
                     f"({sorted({str(value) for value in column_values})}): they are not seeds of one state point")
             else:
-                row[column] = _merged(column_values)
+                row[column] = _merged(column_values, column)
         row["n_seeds"] = sum(int(run.get("n_seeds", 1)) for run in runs)
         if any("job_id" in run for run in runs):
             row["job_ids"] = json.dumps([run["job_id"] for run in runs if "job_id" in run])

@@ -3,7 +3,7 @@
 - ``spec``: the campaign file (``campaign.toml``), its schema and the state points it spans.
 - ``store``: the signac store, state-point identity and physics version, the state of each job.
 - ``locks``: the per-point and per-sweep file locks.
-- ``sweep``: the Dask sweep and its fault handling.
+- ``sweep``: the Dask sweep, its task (``execute_point``) and its fault handling.
 - ``results``: ``runs.csv`` and ``results.csv`` from the finished points.
 
 See ``docs/campaigns.md``.
@@ -20,12 +20,11 @@ from jamrheo.campaign.store import (
     CorruptFile,
     PointStatus,
     adopt_legacy_jobs,
-    execute_point,
     job_state,
     load_campaign,
     point_statuses,
 )
-from jamrheo.campaign.sweep import MAX_RESUBMITS, SchedulerLost, SweepReport, sweep, task_key
+from jamrheo.campaign.sweep import MAX_RESUBMITS, SchedulerLost, SweepReport, execute_point, sweep, task_key
 
 __all__ = [
     "CHECKPOINT",

@@ -43,7 +43,9 @@ class RateRange(BaseModel):
     def values(self) -> list[float]:
         decades = math.log10(self.max / self.min)
         count = math.floor(decades * self.per_decade + 1e-9) + 1 if decades > 0 else 1
-        return [float(f"{self.min * 10 ** (k / self.per_decade):.6g}") for k in range(count)]
+        # six significant figures keep the values readable; the rounding must not carry one outside [min, max]
+        return [min(max(float(f"{self.min * 10 ** (k / self.per_decade):.6g}"), self.min), self.max)
+                for k in range(count)]
 
 
 class CampaignConfig(BaseModel):

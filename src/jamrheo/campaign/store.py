@@ -21,10 +21,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
-import socket
-import time
-import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -32,13 +28,13 @@ from typing import Any, Literal
 from pydantic import ValidationError
 
 from jamrheo import io
-from jamrheo.campaign.locks import RUNNING_LOCK, exclusive_lock, lock_is_held
+from jamrheo.campaign.locks import RUNNING_LOCK, lock_is_held
 from jamrheo.campaign.spec import CampaignConfig, CampaignError, read_campaign_file
-from jamrheo.config import PHYSICS_VERSION, RunConfig
+from jamrheo.config import PHYSICS_VERSION, UNRECORDED_PHYSICS_VERSION, RunConfig
 
-SUMMARY = "summary.json"
+SUMMARY = io.SUMMARY_FILE
 FAILURE = "failure.json"
-CHECKPOINT = "checkpoint.h5"
+CHECKPOINT = io.CHECKPOINT_FILE
 #: Results of another physics version go here (in the job's directory) when ``--recompute-stale`` reruns a point.
 SUPERSEDED = "superseded"
 
@@ -67,7 +63,7 @@ def read_summary(directory: Path) -> dict[str, Any]:
 
 def summary_physics_version(summary: dict[str, Any]) -> int:
     """The physics version of a summary; summaries written before versions were recorded are version 1."""
-    return int(summary.get("physics_version", 1))
+    return int(summary.get("physics_version", UNRECORDED_PHYSICS_VERSION))
 
 
 def summary_identity(summary: dict[str, Any]) -> dict[str, Any]:
@@ -84,7 +80,7 @@ def checkpoint_identity(path: Path) -> tuple[dict[str, Any], int]:
 
     with h5py.File(path, "r") as handle:
         stored = json.loads(handle.attrs["config"])
-        version = int(handle.attrs.get("physics_version", 1))
+        version = int(handle.attrs.get("physics_version", UNRECORDED_PHYSICS_VERSION))
     return RunConfig(**stored).identity(), version
 
 
@@ -190,7 +186,8 @@ def _holds_anything(directory: Path) -> bool:
 
 def adopt_legacy_jobs(campaign: Campaign) -> int:
     """Move every legacy job that matches a point of ``campaign`` to the point's resolved state point; returns how
-    many moved. Run under the sweep lock (nothing else may be writing the store)."""
+    many moved. Run under the sweep lock; a job whose ``.running.lock`` is held (a task of an earlier sweep still
+    running on a cluster) is left where it is until a later sweep."""
     import shutil
 
     project = campaign.project()
@@ -199,14 +196,14 @@ def adopt_legacy_jobs(campaign: Campaign) -> int:
     for point in campaign.config.state_points():
         identity = point.identity()
         job = legacy.get(_identity_key(identity))
-        if job is None:
+        if job is None or lock_is_held(Path(job.path) / RUNNING_LOCK):  # a task still writes there: not now
             continue
         target = project.open_job(identity)
         if Path(target.path).exists():
             if _holds_anything(Path(target.path)):
                 continue  # both hold work: keep the resolved one, leave the legacy job for the user to inspect
             shutil.rmtree(target.path)
-        job.update_statepoint(identity, overwrite=True)
+        job.statepoint = identity  # signac's reset: moves the directory to the new id, keys not in identity dropped
         moved += 1
     return moved
 
@@ -215,38 +212,6 @@ def load_campaign(path: Path | str) -> Campaign:
     """Read and validate ``campaign.toml``; every bad field is reported by name."""
     path = Path(path)
     return Campaign(path, read_campaign_file(path))
-
-
-def execute_point(job_dir: str, config_data: dict[str, Any], checkpoint_seconds: float) -> dict[str, Any]:
-    """Run one state point in ``job_dir`` (the Dask task). Resumes from its checkpoint if there is one.
-
-    Returns ``{"status": "done" | "failed" | "busy", ...}``; a blow-up, an unreadable checkpoint or a failed
-    write is recorded in ``failure.json`` and returned, never raised, so the other points go on.
-    """
-    from jamrheo.run import run_state_point
-
-    directory = Path(job_dir)
-    config = RunConfig(**config_data)
-    if (directory / SUMMARY).exists():
-        return {"status": "done", "steps": 0, "job": directory.name}
-    info = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}
-    with exclusive_lock(directory / RUNNING_LOCK, info, wait_seconds=10.0) as taken:
-        if not taken:
-            return {"status": "busy", "job": directory.name}
-        if (directory / SUMMARY).exists():  # finished by another task while this one waited for the lock
-            return {"status": "done", "steps": 0, "job": directory.name}
-        try:
-            summary = run_state_point(config, directory, progress=False, checkpoint_seconds=checkpoint_seconds)
-        except Exception as error:  # any failure of this point is recorded and kept away from the others
-            reason = f"{type(error).__name__}: {error}"
-            try:
-                io.write_json(directory / FAILURE, {
-                    "reason": reason, "traceback": traceback.format_exc(), "time": time.time(), **info,
-                })
-            except OSError:  # the disk is full or gone: the returned reason still reaches the sweep
-                pass
-            return {"status": "failed", "reason": reason, "job": directory.name}
-    return {"status": "done", "steps": summary["steps"], "job": directory.name}
 
 
 PointState = Literal["done", "stale", "running", "pending", "failed"]
@@ -304,7 +269,7 @@ def _checkpoint_detail(path: Path) -> str:
     try:
         with h5py.File(path, "r") as handle:
             step = int(handle.attrs["step"])
-            version = int(handle.attrs.get("physics_version", 1))
+            version = int(handle.attrs.get("physics_version", UNRECORDED_PHYSICS_VERSION))
     except (OSError, KeyError, ValueError):
         return f"{path} is unreadable: the sweep will fail the point; --retry-failed starts it again from scratch"
     if version != PHYSICS_VERSION:

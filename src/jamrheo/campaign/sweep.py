@@ -11,13 +11,16 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import socket
 import sys
 import time
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from jamrheo.campaign.locks import RUNNING_LOCK, lock_is_held, sweep_lock
+from jamrheo import io
+from jamrheo.campaign.locks import RUNNING_LOCK, exclusive_lock, lock_is_held, sweep_lock
 from jamrheo.campaign.results import write_results
 from jamrheo.campaign.spec import CampaignError, point_cost
 from jamrheo.campaign.store import (
@@ -28,13 +31,44 @@ from jamrheo.campaign.store import (
     Campaign,
     adopt_legacy_jobs,
     checkpoint_identity,
-    execute_point,
     job_state,
     point_statuses,
     read_summary,
     summary_physics_version,
 )
 from jamrheo.config import PHYSICS_VERSION, RunConfig
+
+
+def execute_point(job_dir: str, config_data: dict[str, Any], checkpoint_seconds: float) -> dict[str, Any]:
+    """Run one state point in ``job_dir`` (the Dask task). Resumes from its checkpoint if there is one.
+
+    Returns ``{"status": "done" | "failed" | "busy", ...}``; a blow-up, an unreadable checkpoint or a failed
+    write is recorded in ``failure.json`` and returned, never raised, so the other points go on.
+    """
+    from jamrheo.run import run_state_point
+
+    directory = Path(job_dir)
+    config = RunConfig(**config_data)
+    if (directory / SUMMARY).exists():
+        return {"status": "done", "steps": 0, "job": directory.name}
+    info = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}
+    with exclusive_lock(directory / RUNNING_LOCK, info, wait_seconds=10.0) as taken:
+        if not taken:
+            return {"status": "busy", "job": directory.name}
+        if (directory / SUMMARY).exists():  # finished by another task while this one waited for the lock
+            return {"status": "done", "steps": 0, "job": directory.name}
+        try:
+            summary = run_state_point(config, directory, progress=False, checkpoint_seconds=checkpoint_seconds)
+        except Exception as error:  # any failure of this point is recorded and kept away from the others
+            reason = f"{type(error).__name__}: {error}"
+            try:
+                io.write_json(directory / FAILURE, {
+                    "reason": reason, "traceback": traceback.format_exc(), "time": time.time(), **info,
+                })
+            except OSError:  # the disk is full or gone: the returned reason still reaches the sweep
+                pass
+            return {"status": "failed", "reason": reason, "job": directory.name}
+    return {"status": "done", "steps": summary["steps"], "job": directory.name}
 
 
 class SchedulerLost(ConnectionError):
@@ -89,7 +123,10 @@ def sweep(
                     skipped_failed += 1
                     continue
                 _set_aside_for_retry(directory)
-            elif recompute_stale and _checkpoint_is_stale(directory):
+            elif _checkpoint_is_stale(directory):  # a checkpoint of other physics cannot be continued
+                if not recompute_stale:
+                    skipped_stale += 1
+                    continue
                 (directory / CHECKPOINT).unlink()
             todo.append((config, directory))
         todo.sort(key=lambda item: point_cost(item[0]), reverse=True)

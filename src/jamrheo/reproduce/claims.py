@@ -620,10 +620,11 @@ def _claim_beta(inputs: ClaimInputs) -> Claim:
 
 
 #: Hatano's statements on xi: xi ~ gamma^-0.25 (from earlier work) and xi ~ |Phi|^-0.5 (derived from his
-#: exponents); neither is measured in the paper. Largest error of a slope that can be judged.
+#: exponents); neither is measured in the paper. Largest error of a slope that can be judged: 0.1, so that a
+#: flat xi (slope 0) cannot agree with -0.25.
 XI_RATE_EXPONENT = -0.25
 XI_DENSITY_EXPONENT = -0.5
-XI_SLOPE_RESOLUTION = 0.3
+XI_SLOPE_RESOLUTION = 0.1
 
 
 def _xi_points(rows: Sequence[dict[str, Any]], model: str) -> list[dict[str, Any]]:

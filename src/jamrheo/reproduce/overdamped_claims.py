@@ -33,8 +33,9 @@ OT_PHI_J = 0.8415
 #: Hatano's window for phi_J (3D), also the expectation for 3D overdamped dynamics (point J is a property of the
 #: packings, not of the dynamics).
 PHI_J_WINDOW_3D = (0.645, 0.648)
-#: Largest error at which a check can be judged.
-RESOLUTION = {"beta": 0.5, "delta": 0.4, "phi_j": 0.01}
+#: Largest error at which a check can be judged: for beta small enough that the inertial 0.7 cannot agree with
+#: 1.7 +- 0.2 (|1.7 - 0.7| > 2 sqrt(0.25^2 + 0.2^2) = 0.64).
+RESOLUTION = {"beta": 0.25, "delta": 0.25, "phi_j": 0.01}
 
 
 def _beta_checks(inputs: ClaimInputs, model: str, paper: tuple[float, float], expected: str) -> list[Check]:

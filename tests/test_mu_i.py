@@ -128,3 +128,18 @@ def test_figure_is_written_as_png_and_pdf(tmp_path):
                         {"linear": fit_mu_i(data, phi_j=PHI_J)}, tmp_path / "mu_i")
     assert [path.suffix for path in paths] == [".png", ".pdf"]
     assert paths[0].read_bytes().startswith(b"\x89PNG\r\n\x1a\n") and paths[1].read_bytes().startswith(b"%PDF")
+
+
+def test_disks_use_the_areal_density_and_j_the_rows_drag():
+    """2D: rho = 4/(pi d^2) (masses ~ d^2, P per length), so I stays dimensionless; J = zeta_b gamma / P_zz with
+    the zeta_b the rows were run with."""
+    from jamrheo.analysis.mu_i import add_mu_i_columns, material_density
+
+    assert material_density((1.0, 1 / 1.4), 2) == pytest.approx(4 / math.pi)
+    row = {"rate": 1e-3, "shear_stress": 2e-3, "shear_stress_err": 1e-4, "pressure_zz": 4e-2,
+           "pressure_zz_err": 1e-3, "inputs.dim": 2, "inputs.diameters": "[1.0, 0.7142857142857143]"}
+    (inertial,) = add_mu_i_columns([row])
+    d_mean = 0.5 * (1 + 1 / 1.4)
+    assert inertial["inertial_number"] == pytest.approx(1e-3 * d_mean * math.sqrt(4 / math.pi / 4e-2), rel=1e-12)
+    (overdamped,) = add_mu_i_columns([{**row, "inputs.dynamics": "overdamped", "inputs.drag": 2.5}])
+    assert overdamped["viscous_number"] == pytest.approx(2.5 * 1e-3 / 4e-2, rel=1e-12)

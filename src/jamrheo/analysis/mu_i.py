@@ -81,9 +81,24 @@ def mean_diameter(diameters: tuple[float, float] = DEFAULT_DIAMETERS,
     return large_fraction * diameters[0] + (1.0 - large_fraction) * diameters[1]
 
 
-def material_density(diameters: tuple[float, float] = DEFAULT_DIAMETERS) -> float:
-    """Particle material density [M / d**3]: 6 / (pi d_large**3), m_large = 1 and m = (d / d_large)**3."""
+def material_density(diameters: tuple[float, float] = DEFAULT_DIAMETERS, dimension: int = 3) -> float:
+    """Particle material density: 6 / (pi d_large**3) [M / d**3] for spheres (m_large = 1, m = (d / d_large)**3),
+    4 / (pi d_large**2) [M / d**2] for disks (m = (d / d_large)**2), so that I = gamma d sqrt(rho / P) is
+    dimensionless in both (P per area in 3D, per length in 2D)."""
+    if dimension == 2:
+        return 4.0 / (math.pi * diameters[0] ** 2)
     return 6.0 / (math.pi * diameters[0] ** 3)
+
+
+def _system(row: Mapping[str, Any], zeta_b: float | None) -> tuple[int, float]:
+    """(dimension, zeta_b) of a table row: ``inputs.dim`` (3 without it) and ``zeta_b`` if given, else the row's
+    ``inputs.drag`` (ZETA_B without it)."""
+    dimension = row.get("inputs.dim", 3)
+    dimension = int(dimension) if isinstance(dimension, int | float) and dimension == dimension else 3
+    if zeta_b is not None:
+        return dimension, zeta_b
+    drag = row.get("inputs.drag")
+    return dimension, float(drag) if isinstance(drag, int | float) and drag == drag else ZETA_B
 
 
 def _geometry(row: Mapping[str, Any]) -> tuple[tuple[float, float], float]:
@@ -127,17 +142,19 @@ def rheology_numbers(
 
 
 def add_mu_i_columns(rows: list[dict[str, Any]], dynamics: str | None = None,
-                     zeta_b: float = ZETA_B) -> list[dict[str, Any]]:
+                     zeta_b: float | None = None) -> list[dict[str, Any]]:
     """Copies of result rows with ``mu``, ``mu_err``, ``inertial_number(_err)`` and ``viscous_number(_err)``.
 
     Per row: its dynamics (``dynamics``, else the row's ``inputs.dynamics``, else inertial) picks the number
-    (the other is NaN), its ``inputs.diameters`` / ``inputs.large_fraction`` give d_mean and rho (jamrheo's
-    defaults without them). Rows without positive, finite S and P_zz with errors get NaN.
+    (the other is NaN), its ``inputs.diameters`` / ``inputs.large_fraction`` / ``inputs.dim`` give d_mean and
+    rho (jamrheo's defaults without them), ``zeta_b`` (default: the row's ``inputs.drag``, else ZETA_B) the drag
+    of J. Rows without positive, finite S and P_zz with errors get NaN.
     """
     out = []
     for row in rows:
         chosen = check_dynamics(dynamics) if dynamics is not None else _row_dynamics(row)
         diameters, fraction = _geometry(row)
+        dimension, drag = _system(row, zeta_b)
         added = {"mu": math.nan, "mu_err": math.nan, "inertial_number": math.nan, "inertial_number_err": math.nan,
                  "viscous_number": math.nan, "viscous_number_err": math.nan}
         try:
@@ -148,7 +165,8 @@ def add_mu_i_columns(rows: list[dict[str, Any]], dynamics: str | None = None,
         if all(math.isfinite(value) and value > 0 for value in inputs):
             rate, s, ds, p, dp = (np.array([value]) for value in inputs)
             mu, mu_err, number, number_err = rheology_numbers(
-                rate, s, ds, p, dp, chosen, mean_diameter(diameters, fraction), material_density(diameters), zeta_b)
+                rate, s, ds, p, dp, chosen, mean_diameter(diameters, fraction), material_density(diameters, dimension),
+                drag)
             column = NUMBER_COLUMNS[chosen]
             added.update({"mu": float(mu[0]), "mu_err": float(mu_err[0]), column: float(number[0]),
                           f"{column}_err": float(number_err[0])})
@@ -214,11 +232,12 @@ def _unique(values: list[Any], what: str, model: str) -> Any:
 
 
 def mu_i_data(rows: list[dict[str, Any]], model: str, dynamics: str | None = None,
-              zeta_b: float = ZETA_B) -> MuIData:
+              zeta_b: float | None = None) -> MuIData:
     """MuIData of one model of a results table (seeds combined as ``table.scaling_data`` combines them).
 
     ``dynamics``: "inertial" or "overdamped"; None: the table's ``inputs.dynamics`` (inertial without it).
-    d_mean and rho from the rows' ``inputs.diameters`` and ``inputs.large_fraction`` (one value per model).
+    d_mean and rho from the rows' ``inputs.diameters``, ``inputs.large_fraction`` and ``inputs.dim``, zeta_b
+    (default) from their ``inputs.drag`` (one value of each per model).
     """
     chosen = [row for row in rows if model_of(row) == model]
     if not chosen:
@@ -226,9 +245,10 @@ def mu_i_data(rows: list[dict[str, Any]], model: str, dynamics: str | None = Non
     table_dynamics = _unique([_row_dynamics(row) for row in chosen], "dynamics", model)
     dynamics = check_dynamics(dynamics) if dynamics is not None else table_dynamics
     diameters, fraction = _unique([_geometry(row) for row in chosen], "diameters or large_fraction", model)
+    dimension, drag = _unique([_system(row, zeta_b) for row in chosen], "dim or drag", model)
     return mu_i_from_scaling(scaling_data(rows, model, "shear_stress"), scaling_data(rows, model, "pressure_zz"),
                              model, dynamics, mean_diameter(tuple(diameters), fraction),
-                             material_density(tuple(diameters)), zeta_b)
+                             material_density(tuple(diameters), int(dimension)), float(drag))
 
 
 def local_rheology(number: FloatArray, mu1: float, mu2: float, i0: float) -> FloatArray:

@@ -6,7 +6,16 @@ import math
 import numpy as np
 import pytest
 
-from jamrheo import ContactModel, ParticleSystem, RunConfig, ShearSimulation, simulate_state_point
+from jamrheo import (
+    ContactModel,
+    ParticleSystem,
+    RunConfig,
+    ShearSimulation,
+    bidisperse_system,
+    relax_overlaps,
+    simulate_state_point,
+)
+from jamrheo.engine import SAMPLE_COLUMNS
 
 DRAG = 1.0
 
@@ -96,3 +105,32 @@ def test_bad_combinations_are_refused_by_name():
     with pytest.raises(ValueError, match="no pair dashpot"):
         ShearSimulation(two_overlapping_spheres(0.01), ContactModel.preset("linear"), 0.0, 1e-3, 0.1,
                         dynamics="overdamped")
+
+
+@pytest.mark.parametrize("model_name, duration", [("linear", 0.2), ("hertz", 0.02)])
+def test_energy_identity_holds_to_first_order_in_dt(model_name, duration):
+    """dU/dt = S gamma V - drag sum |c|^2 for overdamped shear (the elastic energy changes by the work of the shear
+    minus what the drag dissipates). Euler makes an O(dt^2) error per step, so the residual
+    U(t) - U(0) - int (S gamma V - D) dt (trapezoid over every step) halves with dt: measured ratios 2.00-2.01."""
+    column = {name: index for index, name in enumerate(SAMPLE_COLUMNS)}
+    model = ContactModel.preset(model_name, damping=0.0)
+    rate = 0.05
+    base = RunConfig(model=model_name, dynamics="overdamped").time_step
+    residuals = []
+    for refinement in (1, 2, 4):
+        dt = base / refinement
+        system = bidisperse_system(150, 0.70, 3)
+        relax_overlaps(system, model, base, 0.1)
+        simulation = ShearSimulation(system, model, rate, dt, 0.1, dynamics="overdamped", drag=DRAG)
+        first = simulation.observables()
+        samples = simulation.advance(round(duration / dt), 1)
+        net_power = np.concatenate([
+            [-first["p_yz"] * rate * system.volume - first["dissipation_rate"]],
+            -samples[:, column["p_yz"]] * rate * system.volume - samples[:, column["dissipation_rate"]],
+        ])
+        change = samples[-1, column["elastic_energy"]] - first["elastic_energy"]
+        residuals.append(change - np.trapezoid(net_power, dx=dt))
+        assert abs(change) > 1e3 * abs(residuals[-1])  # the identity is tested on a real change of U
+    assert residuals[0] * residuals[1] > 0 and residuals[1] * residuals[2] > 0
+    for coarse, fine in itertools.pairwise(residuals):
+        assert coarse / fine == pytest.approx(2.0, rel=0.1)  # first order: 2 + O(dt)

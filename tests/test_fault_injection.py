@@ -47,26 +47,30 @@ def physics(summary: dict) -> dict:
     return {key: value for key, value in summary.items() if key not in TIMING_FIELDS}
 
 
-def kill_workers_at_random_times(process: subprocess.Popen, workspace: Path, rng: random.Random) -> int:
+def kill_workers_at_random_times(process: subprocess.Popen, workspace: Path, rng: random.Random) -> tuple[int, int]:
     """SIGKILL the worker running some point (its pid is in the point's lock), KILLS times at most, at random
-    intervals, while the sweep runs; returns how many kills landed."""
-    landed = 0
+    intervals, while the sweep runs; returns (kills that landed, kills of a point that had a checkpoint: its rerun
+    must resume from it)."""
+    landed = with_checkpoint = 0
     while landed < KILLS and process.poll() is None:
         time.sleep(rng.uniform(0.3, 2.0))
-        running = []
+        running = {}
         for lock in workspace.glob("*/.running.lock"):
             try:
-                running.append(json.loads(lock.read_text())["pid"])
+                running[json.loads(lock.read_text())["pid"]] = lock.parent
             except (OSError, ValueError, KeyError):  # a lock being written, or released and empty
                 continue
         if not running:
             continue
+        pid = rng.choice(sorted(running))
+        had_checkpoint = (running[pid] / "checkpoint.h5").exists()
         try:
-            os.kill(rng.choice(sorted(set(running))), signal.SIGKILL)
+            os.kill(pid, signal.SIGKILL)
             landed += 1
+            with_checkpoint += had_checkpoint
         except ProcessLookupError:  # that point finished and its worker moved on or was replaced
             continue
-    return landed
+    return landed, with_checkpoint
 
 
 @pytest.mark.slow
@@ -85,12 +89,13 @@ def test_random_sigkills_of_workers_leave_every_point_done_once_and_bit_identica
     process = subprocess.Popen(sweep_command(killed_path), start_new_session=True, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
     try:
-        landed = kill_workers_at_random_times(process, workspace, random.Random(20261213))
+        landed, with_checkpoint = kill_workers_at_random_times(process, workspace, random.Random(20261213))
         stdout, stderr = process.communicate(timeout=900)
     finally:
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
     assert landed >= KILLS // 2, f"only {landed} kills landed: the test exercised too little"
+    assert with_checkpoint >= 1, "no killed point had a checkpoint: no resume was exercised"
     # every point finished, none failed (a second completion of a point would fail: summaries are never replaced)
     assert process.returncode == 0, stderr
     assert "100/100 done" in stdout and "0 failed now" in stdout, stdout

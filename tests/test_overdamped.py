@@ -97,6 +97,8 @@ def test_bad_combinations_are_refused_by_name():
         RunConfig(drag=2.0)
     with pytest.raises(ValueError, match="snapshots: GSD trajectories are written for 3D"):
         RunConfig(dim=2, phi=0.8, snapshots=2, n=200)
+    with pytest.raises(ValueError, match="box_aspect: a 2D box"):
+        RunConfig(dim=2, phi=0.8, box_aspect=(2.0, 1.0, 1.0), n=200)
     with pytest.raises(ValueError, match=r"less than 0\.74 for spheres"):
         RunConfig(phi=0.8)
     overdamped = RunConfig(dynamics="overdamped")

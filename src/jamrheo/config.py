@@ -212,6 +212,8 @@ class RunConfig(BaseModel):
                              "the pair dashpot (damping): drop drag or set dynamics to overdamped")
         if self.dim == 2 and self.snapshots > 0:
             raise ValueError("snapshots: GSD trajectories are written for 3D systems only (dim = 3)")
+        if self.dim == 2 and self.box_aspect[0] != 1.0:
+            raise ValueError("box_aspect: a 2D box (dim = 2) uses only its y and z entries (Ly : Lz); leave x at 1")
         if self.diameters[0] < self.diameters[1]:
             raise ValueError("diameters: the first (large) diameter must be >= the second")
         if self.max_strain is not None:

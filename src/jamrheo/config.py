@@ -149,7 +149,11 @@ class RunConfig(BaseModel):
         n: number of particles, >= 2.
         seed: seed of the random initial placement, >= 0.
         dt: time step [time]; default: smallest binary contact time / 50 (inertial) or the single-contact
-            relaxation time drag / k_eff / 20 (overdamped); see ``default_dt``.
+            relaxation time drag / k_eff / 20 (overdamped); see ``default_dt``. With ``dt_rule = "overlap"``
+            the step of the transient only.
+        dt_rule: "reference" (default): ``dt`` throughout. "overlap" (inertial dynamics, transient > 0): the
+            production runs with the contact time linearised at twice the largest overlap seen in the second
+            half of the transient (``jamrheo.time_step``); for the linear law this is the default step.
         skin: Verlet skin [d]; default 0.1.
         sample_every: steps between samples; default: production steps / 20000, at least 1.
         snapshots: configurations written to ``trajectory.gsd``, evenly over the production run of ``strain``
@@ -182,6 +186,7 @@ class RunConfig(BaseModel):
     n: Annotated[int, Field(ge=2)] = 1000
     seed: Annotated[int, Field(ge=0)] = 1
     dt: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | None = None
+    dt_rule: Literal["reference", "overlap"] = "reference"
     skin: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | None = None
     sample_every: Annotated[int, Field(ge=1)] | None = None
     snapshots: Annotated[int, Field(ge=0)] = 0
@@ -217,6 +222,11 @@ class RunConfig(BaseModel):
         if self.dynamics == "inertial" and self.drag is not None:
             raise ValueError("drag: the reservoir drag of overdamped dynamics; inertial dynamics dissipates through "
                              "the pair dashpot (damping): drop drag or set dynamics to overdamped")
+        if self.dt_rule == "overlap" and self.dynamics != "inertial":
+            raise ValueError("dt_rule: 'overlap' sets the step from the binary contact time of inertial dynamics; "
+                             "the overdamped step is set by the relaxation time drag / k_eff: use 'reference'")
+        if self.dt_rule == "overlap" and self.transient <= 0.0:
+            raise ValueError("dt_rule: 'overlap' measures the overlaps during the transient: needs transient > 0")
         if self.dim == 2 and self.snapshots > 0:
             raise ValueError("snapshots: GSD trajectories are written for 3D systems only (dim = 3)")
         if self.dim == 2 and self.box_aspect[0] != 1.0:
@@ -269,8 +279,10 @@ class RunConfig(BaseModel):
     def identity(self) -> dict[str, Any]:
         """The resolved parameters as a JSON-ready dict: a campaign's signac state point, a checkpoint's key.
 
-        ``threads`` is left out: it says how the point is computed, not which point it is (the summary records it)."""
-        return self.resolved().model_dump(mode="json", exclude={"threads"})
+        ``threads`` is left out: it says how the point is computed, not which point it is (the summary records it).
+        ``dt_rule`` is left out at its default, so that the identities of points stored before it existed hold."""
+        excluded = {"threads"} | ({"dt_rule"} if self.dt_rule == "reference" else set())
+        return self.resolved().model_dump(mode="json", exclude=excluded)
 
     def threads_on(self, cores: int) -> int:
         """Threads for this point when ``cores`` cores are its own: ``threads`` if given, else 1 below

@@ -177,7 +177,8 @@ class ShearSimulation:
         dt: time step [time].
         skin: Verlet skin [d].
         velocities: peculiar velocities [d/time]; inertial: zero unless given; overdamped: F / ζ_b, always.
-        step: global step index of the current state.
+        step: global step index of the current state (strain = gamma * dt * step; ``change_time_step``
+            renumbers it).
         dynamics: "inertial" or "overdamped".
         drag: ζ_b [force time / d] of the overdamped dynamics.
         threads: cores for this one simulation (``kernels.threaded``); 1 is the serial engine, bit for bit
@@ -311,6 +312,26 @@ class ShearSimulation:
                 "reduce --dt or check the parameters"
             )
         return samples[:n_samples]
+
+    def change_time_step(self, wanted_dt: float) -> float:
+        """Continue with the step closest to ``wanted_dt`` [time] that keeps the strain continuous; returns it.
+
+        The strain (and with it the Lees–Edwards offset) is gamma * dt * step, computed from the step count so that
+        it never accumulates rounding; so the step is set to dt = strain / (gamma * m) with m = round(strain /
+        (gamma * wanted_dt)) and ``step`` renumbered to m: the strain is unchanged to rounding (dt differs from
+        ``wanted_dt`` by a relative 1 / (2 m) at most). The forces held are those of the current state (their
+        dashpot switching window is the old step's: a difference confined to pairs touching at this step).
+        """
+        if not (math.isfinite(wanted_dt) and wanted_dt > 0.0):
+            raise ValueError(f"wanted_dt: must be a positive number (got {wanted_dt})")
+        strain = self.strain
+        if self.shear_rate == 0.0 or strain == 0.0:
+            self.dt = float(wanted_dt)
+            return self.dt
+        steps = max(1, round(strain / (self.shear_rate * wanted_dt)))
+        self.dt = strain / (self.shear_rate * steps)
+        self.step = steps
+        return self.dt
 
     def checkpoint_state(self) -> tuple[dict[str, NDArray], dict[str, float | int]]:
         """Everything needed to continue bit for bit: arrays (copies) and scalars."""

@@ -38,6 +38,7 @@ from jamrheo.engine import (
 )
 from jamrheo.kernels.velocity_correlation import accumulate_transverse_correlation
 from jamrheo.statistics import detect_stationarity, time_average
+from jamrheo.time_step import OverlapTimeStep, exceeded_fraction, overlap_time_step, production_config
 
 #: Particle-steps per compiled call: about a second of work, so the bar moves and checkpoints are timely.
 CHUNK_PARTICLE_STEPS = 5_000_000
@@ -187,6 +188,15 @@ class _Progress:
     engine_seconds: float = 0.0
     extensions: int = 0
     correlation: _CorrelationBlocks | None = None
+    #: dt_rule "overlap", once the transient is done: the measured overlap scale and the strain of the switch
+    overlap_step: OverlapTimeStep | None = None
+    switch_strain: float | None = None
+
+    def phase(self, config: RunConfig) -> RunConfig:
+        """The configuration the run is in now: ``config`` until the step changes, then its production form."""
+        if self.switch_strain is None:
+            return config
+        return production_config(config, self.simulation.dt, self.switch_strain)
 
 
 @dataclass
@@ -276,6 +286,10 @@ def save_checkpoint(path: Path, config: RunConfig, progress: _Progress) -> None:
         handle.attrs["production_steps"] = progress.production_steps
         handle.attrs["extensions"] = progress.extensions
         handle.attrs["relaxation"] = json.dumps(vars(progress.relaxation))
+        if progress.overlap_step is not None and progress.switch_strain is not None:
+            handle.attrs["production_dt"] = progress.simulation.dt
+            handle.attrs["switch_strain"] = progress.switch_strain
+            handle.attrs["overlap_step"] = json.dumps(vars(progress.overlap_step))
         for key, scalar in scalars.items():
             handle.attrs[key] = scalar
         for key, array in arrays.items():
@@ -345,7 +359,14 @@ def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
         engine_seconds = float(handle.attrs["engine_seconds"])
         production_steps = int(handle.attrs["production_steps"])
         extensions = int(handle.attrs["extensions"])
+        overlap_step, switch_strain, production_dt = None, None, None
+        if "production_dt" in handle.attrs:
+            overlap_step = OverlapTimeStep(**json.loads(handle.attrs["overlap_step"]))
+            switch_strain = float(handle.attrs["switch_strain"])
+            production_dt = float(handle.attrs["production_dt"])
     simulation = _shear(config, _placed_system(config))
+    if production_dt is not None:
+        simulation.dt = production_dt
     simulation.restore_state(arrays, scalars)
     chunks = [samples] if samples.size else []
     # a checkpoint written before the correlation was measured resumes with it measured from then on
@@ -353,7 +374,7 @@ def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
     if correlation_saved is not None:
         correlation = _CorrelationBlocks(correlation.n_bins, correlation.bin_width, *correlation_saved)
     return _Progress(simulation, relaxation, production_steps, chunks, frames, engine_seconds, extensions,
-                     correlation)
+                     correlation, overlap_step, switch_strain)
 
 
 def available_cores() -> int:
@@ -386,61 +407,40 @@ def simulate_state_point(
     simulation = state.simulation
     simulation.threads = threads
     system = simulation.system
-    dt = config.time_step
-
-    transient_steps = config.transient_steps
-    sample_every = config.sampling_interval
-    snapshot_steps = [
-        transient_steps + round((k + 1) * config.production_steps / config.snapshots) for k in range(config.snapshots)
-    ]
-    chunk = max(10, min(5000, CHUNK_PARTICLE_STEPS // config.n))
-    overlap_column = SAMPLE_COLUMNS.index("max_overlap")
-    correlation_every = max(1, config.production_steps // CORRELATION_MEASUREMENTS)
     correlation = state.correlation if state.correlation is not None else _CorrelationBlocks.empty(float(system.box[1]))
     state.correlation = correlation
+    clock = _CheckpointClock(checkpoint, checkpoint_seconds, time.monotonic())
+    phase = state.phase(config)
 
-    last_checkpoint = time.monotonic()
-    with tqdm(total=transient_steps + state.production_steps, initial=simulation.step, unit="step",
+    with tqdm(total=phase.transient_steps + state.production_steps, initial=simulation.step, unit="step",
               disable=not progress, desc=f"phi={config.phi} rate={config.rate:g}", mininterval=1.0,
               smoothing=0.1) as bar:
+        if config.dt_rule == "overlap" and state.switch_strain is None:
+            _advance_through(_chunk_stops(config, config.transient_steps), config, state, bar, clock)
+            _switch_time_step(config, state)
+            phase = state.phase(config)
+            bar.reset(total=phase.transient_steps + state.production_steps)
+            bar.update(simulation.step)
+        transient_steps = phase.transient_steps
+        sample_every = phase.sampling_interval
+        snapshot_steps = {transient_steps + round((k + 1) * phase.production_steps / phase.snapshots)
+                          for k in range(phase.snapshots)}
+        correlation_every = max(1, phase.production_steps // CORRELATION_MEASUREMENTS)
         while True:
             total_steps = transient_steps + state.production_steps
             correlation_steps = set(range(transient_steps + correlation_every, total_steps + 1, correlation_every))
-            stops = sorted(set(range(chunk, total_steps, chunk)) | set(snapshot_steps) | correlation_steps
-                           | {total_steps})
-            for stop in (stop for stop in stops if simulation.step < stop <= total_steps):
-                n_steps = stop - simulation.step
-                tic = time.perf_counter()
-                new_samples = simulation.advance(n_steps, sample_every)
-                state.engine_seconds += time.perf_counter() - tic
-                state.chunks.append(new_samples)
-                bar.update(n_steps)
-                worst_overlap = new_samples[:, overlap_column].max() if new_samples.size else 0.0
-                if worst_overlap > config.max_overlap:
-                    raise SimulationError(
-                        f"overlap {worst_overlap:.3g} d exceeds the safe limit {config.max_overlap} d at strain "
-                        f"{simulation.strain:.4g}: reduce --dt or --rate"
-                    )
-                if stop in correlation_steps:
-                    correlation.add(simulation)
-                if stop in snapshot_steps:
-                    state.frames.append({
-                        "step": simulation.step, "positions": system.positions.copy(),
-                        "lab_velocities": simulation.lab_velocities, "box": system.box.copy(),
-                        "shear_offset": simulation.shear_offset, "strain": simulation.strain,
-                    })
-                due = time.monotonic() - last_checkpoint >= checkpoint_seconds
-                if checkpoint is not None and due and stop < total_steps:
-                    save_checkpoint(checkpoint, config, state)
-                    last_checkpoint = time.monotonic()
+            stops = sorted(stop for stop in set(_chunk_stops(phase, total_steps)) | snapshot_steps | correlation_steps
+                           if stop <= total_steps)
+            _advance_through(stops, config, state, bar, clock, correlation_steps, snapshot_steps)
             state.chunks = [_all_samples(state.chunks)]
-            extended = extended_production_steps(state.chunks[0], config, system.volume, state.production_steps)
+            extended = extended_production_steps(state.chunks[0], phase, system.volume, state.production_steps)
             if extended is None:
                 break
             state.production_steps = extended
             state.extensions += 1
             bar.total = transient_steps + extended
             bar.refresh()
+    dt = phase.time_step
 
     samples = _all_samples(state.chunks)
     series = derived_series(samples, config.n, system.volume, config.rate, config.dim)
@@ -454,8 +454,20 @@ def simulate_state_point(
         )
     model = config.contact_model
     production_steps = state.production_steps
-    summary = summarise(series, production, config)
+    summary = summarise(series, production, phase)
     summary.update(correlation.summary(float(system.box[1])))
+    # steps taken: the renumbering at a change of step (``change_time_step``) replaced the transient's count
+    steps_taken = int(simulation.step)
+    if state.switch_strain is not None:
+        steps_taken += config.transient_steps - transient_steps
+    if state.overlap_step is not None:
+        summary.update({
+            "dt_rule": config.dt_rule, "transient_dt": config.time_step,
+            "dt_overlap_observed": state.overlap_step.observed_overlap,
+            "dt_overlap_set": state.overlap_step.set_overlap, "dt_capped": state.overlap_step.capped,
+            "dt_overlap_exceeded_fraction": exceeded_fraction(series["max_overlap"][production],
+                                                              state.overlap_step.set_overlap),
+        })
     series["transverse_correlation_sums"] = correlation.sums
     series["transverse_correlation_counts"] = correlation.counts
     series["transverse_correlation_separations"] = correlation_curve(correlation.sums.sum(axis=0),
@@ -472,7 +484,7 @@ def simulate_state_point(
         "rate": config.rate,
         "phi": config.phi,
         "n": config.n,
-        "steps": int(simulation.step),
+        "steps": steps_taken,
         "transient_steps": transient_steps,
         "production_steps": production_steps,
         "production_strain": production_steps * dt * config.rate,
@@ -486,10 +498,80 @@ def simulate_state_point(
         "fire_converged": state.relaxation.converged,
         "wall_seconds": time.perf_counter() - wall_start,
         "engine_seconds": state.engine_seconds,
-        "steps_per_second": simulation.step / state.engine_seconds if state.engine_seconds > 0 else float("nan"),
+        "steps_per_second": steps_taken / state.engine_seconds if state.engine_seconds > 0 else float("nan"),
         "jamrheo_version": version("jamrheo"),
     })
     return StatePointResult(summary, series, system.diameters.copy(), system.masses.copy(), state.frames)
+
+
+@dataclass
+class _CheckpointClock:
+    """Where and how often a running point saves itself, and when it last did."""
+
+    path: Path | None
+    every_seconds: float
+    last: float
+
+
+def _chunk_stops(config: RunConfig, total_steps: int) -> list[int]:
+    """Ends of the compiled calls up to ``total_steps``: about CHUNK_PARTICLE_STEPS particle-steps each."""
+    chunk = max(10, min(5000, CHUNK_PARTICLE_STEPS // config.n))
+    return sorted(set(range(chunk, total_steps, chunk)) | {total_steps})
+
+
+def _advance_through(
+    stops: list[int], config: RunConfig, state: _Progress, bar: tqdm, clock: _CheckpointClock,
+    correlation_steps: set[int] | None = None, snapshot_steps: set[int] | None = None,
+) -> None:
+    """Advance ``state`` of the run of ``config`` to each stop beyond its step, in compiled calls, up to the last
+    stop; measure the velocity correlation at ``correlation_steps``, keep frames at ``snapshot_steps``, stop on a
+    blow-up and checkpoint when ``clock`` says so (not at the last stop: the caller decides what follows)."""
+    simulation, system = state.simulation, state.simulation.system
+    phase = state.phase(config)
+    overlap_column = SAMPLE_COLUMNS.index("max_overlap")
+    correlation_steps = correlation_steps or set()
+    snapshot_steps = snapshot_steps or set()
+    last = stops[-1]
+    for stop in (stop for stop in stops if simulation.step < stop <= last):
+        n_steps = stop - simulation.step
+        tic = time.perf_counter()
+        new_samples = simulation.advance(n_steps, phase.sampling_interval)
+        state.engine_seconds += time.perf_counter() - tic
+        state.chunks.append(new_samples)
+        bar.update(n_steps)
+        worst_overlap = new_samples[:, overlap_column].max() if new_samples.size else 0.0
+        if worst_overlap > config.max_overlap:
+            raise SimulationError(
+                f"overlap {worst_overlap:.3g} d exceeds the safe limit {config.max_overlap} d at strain "
+                f"{simulation.strain:.4g}: reduce --dt or --rate"
+            )
+        if stop in correlation_steps and state.correlation is not None:
+            state.correlation.add(simulation)
+        if stop in snapshot_steps:
+            state.frames.append({
+                "step": simulation.step, "positions": system.positions.copy(),
+                "lab_velocities": simulation.lab_velocities, "box": system.box.copy(),
+                "shear_offset": simulation.shear_offset, "strain": simulation.strain,
+            })
+        if clock.path is not None and time.monotonic() - clock.last >= clock.every_seconds and stop < last:
+            save_checkpoint(clock.path, config, state)
+            clock.last = time.monotonic()
+
+
+def _switch_time_step(config: RunConfig, state: _Progress) -> None:
+    """At the end of the transient of a ``dt_rule = "overlap"`` run: measure the overlap scale, change the step
+    (``ShearSimulation.change_time_step``), renumber the transient's samples to the new count and size the
+    production by the new step."""
+    simulation = state.simulation
+    samples = _all_samples(state.chunks)
+    overlap_step = overlap_time_step(config, samples[:, SAMPLE_COLUMNS.index("max_overlap")])
+    old_steps = simulation.step
+    simulation.change_time_step(overlap_step.dt)
+    # the last transient sample must land on the new count exactly, so that it stays out of production
+    samples[:, 0] = np.minimum(samples[:, 0] * (simulation.step / old_steps), simulation.step)
+    state.chunks = [samples]
+    state.overlap_step, state.switch_strain = overlap_step, simulation.strain
+    state.production_steps = state.phase(config).production_steps
 
 
 def _target_met(summary: dict[str, Any], config: RunConfig) -> bool | None:

@@ -54,7 +54,8 @@ class CampaignConfig(BaseModel):
     ``strain``, ``transient`` and ``max_strain`` are either one number for all rates or a table from the
     lower edge of a rate range to the strain used from that rate up (``{"1e-5" = 2, "1e-3" = 5}``: 2 for
     1e-5 <= gamma < 1e-3, 5 above). ``target_error`` and ``max_strain`` extend production as in
-    ``RunConfig``. ``dt`` maps a model name to a time step overriding the default. ``dynamics``, ``dim`` and
+    ``RunConfig``. ``dt`` maps a model name to a time step overriding the default; ``dt_rule`` is
+    ``RunConfig.dt_rule`` for every point. ``dynamics``, ``dim`` and
     ``drag`` are those of ``RunConfig`` (inertial 3D by default), for every point of the campaign. ``threads``:
     cores per point (``RunConfig.threads``; default: chosen per point from N and the cores each point has).
     """
@@ -76,6 +77,7 @@ class CampaignConfig(BaseModel):
     max_strain: PositiveFloat | dict[str, PositiveFloat] | None = None
     transient: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] | dict[str, PositiveFloat] = 1.0
     dt: dict[Literal["linear", "hertz"], PositiveFloat] = {}
+    dt_rule: Literal["reference", "overlap"] = "reference"
     skin: PositiveFloat | None = None
     snapshots: Annotated[int, Field(ge=0)] = 0
     threads: Annotated[int, Field(ge=1)] | None = None
@@ -126,7 +128,8 @@ class CampaignConfig(BaseModel):
                             strain=self._for_rate("strain", rate), transient=self._for_rate("transient", rate),
                             target_error=self.target_error,
                             max_strain=self._for_rate("max_strain", rate) if capped else None,
-                            dt=self.dt.get(model), skin=self.skin, snapshots=self.snapshots, threads=self.threads,
+                            dt=self.dt.get(model), dt_rule=self.dt_rule, skin=self.skin, snapshots=self.snapshots,
+                            threads=self.threads,
                         ))
         return points
 

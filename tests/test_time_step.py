@@ -1,0 +1,134 @@
+"""The production time step from the state point's own overlap scale (``dt_rule = "overlap"``, jamrheo.time_step)."""
+
+import math
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from jamrheo import RunConfig, simulate_state_point
+from jamrheo.campaign.spec import CampaignConfig
+from jamrheo.config import REFERENCE_OVERLAP
+from jamrheo.engine import ShearSimulation, bidisperse_system
+from jamrheo.run import TIMING_FIELDS, load_checkpoint
+from jamrheo.time_step import MAX_GROWTH, OVERLAP_SAFETY, overlap_time_step
+
+# Hertz just below phi_J at a high rate: overlaps of a few 1e-3 d, a few seconds per run
+HERTZ = dict(model="hertz", n=200, phi=0.64, rate=1e-2, transient=0.2, strain=0.4, seed=3, dt_rule="overlap")
+
+
+def physics(summary):
+    return {key: value for key, value in summary.items() if key not in TIMING_FIELDS}
+
+
+@pytest.fixture(scope="module")
+def hertz_pair():
+    reference = simulate_state_point(RunConfig(**{**HERTZ, "dt_rule": "reference"}), progress=False)
+    overlap = simulate_state_point(RunConfig(**HERTZ), progress=False)
+    return reference, overlap
+
+
+def test_change_of_step_keeps_the_strain_and_the_lees_edwards_offset():
+    config = RunConfig(**HERTZ)
+    system = bidisperse_system(config.n, config.phi, config.seed)
+    simulation = ShearSimulation(system, config.contact_model, config.rate, config.time_step, config.skin_length)
+    simulation.advance(777)
+    strain, offset = simulation.strain, simulation.shear_offset
+    wanted = 1.37 * config.time_step
+    used = simulation.change_time_step(wanted)
+    # the strain is a whole number of new steps: unchanged to rounding, the step within 1 / (2 m) of the wanted one
+    assert simulation.strain == pytest.approx(strain, rel=4e-16)
+    assert simulation.shear_offset == pytest.approx(offset, abs=1e-12)
+    assert abs(used / wanted - 1.0) <= 0.5 / simulation.step
+    assert simulation.step == round(strain / (config.rate * wanted))
+    with pytest.raises(ValueError, match="wanted_dt"):
+        simulation.change_time_step(-1.0)
+
+
+def test_the_step_follows_the_hertz_contact_time_at_twice_the_largest_transient_overlap(hertz_pair):
+    reference, overlap = hertz_pair
+    summary = overlap.summary
+    observed = summary["dt_overlap_observed"]
+    assert 0.0 < observed < REFERENCE_OVERLAP  # just below phi_J: softer contacts than the reference assumes
+    assert summary["dt_overlap_set"] == OVERLAP_SAFETY * observed
+    # t_c is proportional to k_eff**-1/2 = (delta**1/2)**-1/2 for Hertz
+    expected = reference.summary["dt"] * (REFERENCE_OVERLAP / summary["dt_overlap_set"]) ** 0.25
+    # (the strain at the switch a whole number of new steps: within 1 / (2 m) of the wanted step)
+    assert abs(summary["dt"] / expected - 1.0) <= 0.5 / summary["transient_steps"]
+    assert summary["dt"] > summary["transient_dt"]
+    assert summary["transient_dt"] == reference.summary["dt"] and summary["dt_capped"] is False
+    assert 0.0 <= summary["dt_overlap_exceeded_fraction"] < 0.05
+    # the series runs on without a jump in strain, and the production covers the strain asked for
+    strain = overlap.timeseries["strain"]
+    assert np.all(np.diff(strain) > 0.0)
+    first = int(np.argmax(overlap.timeseries["step"] > summary["transient_steps"]))
+    assert strain[first - 1] == pytest.approx(HERTZ["transient"], abs=2 * config_step_strain(reference))
+    assert summary["production_strain"] == pytest.approx(HERTZ["strain"], rel=1e-4)
+    # fewer steps for the same strains
+    assert summary["steps"] < reference.summary["steps"]
+
+
+def config_step_strain(result):
+    return result.summary["dt"] * result.summary["rate"]
+
+
+def test_the_rule_agrees_with_the_reference_step_within_the_statistical_errors(hertz_pair):
+    reference, overlap = hertz_pair
+    for name in ("shear_stress", "pressure_zz", "temperature"):
+        ours, theirs = overlap.summary, reference.summary
+        combined = math.hypot(ours[f"{name}_err"], theirs[f"{name}_err"])
+        assert abs(ours[name] - theirs[name]) < 4.0 * combined, name
+
+
+def test_the_linear_law_keeps_its_step_and_a_dilute_gas_is_capped():
+    # the linear contact time does not depend on the overlap
+    linear = RunConfig(**{**HERTZ, "model": "linear"})
+    assert overlap_time_step(linear, np.array([0.001, 0.002, 0.03])).dt == pytest.approx(linear.time_step, rel=1e-12)
+    hertz = RunConfig(**HERTZ)
+    no_contacts = overlap_time_step(hertz, np.zeros(10))
+    assert no_contacts.capped and no_contacts.dt == MAX_GROWTH * hertz.time_step
+    dense = overlap_time_step(hertz, np.array([0.0, 0.0, 0.04, 0.05]))  # only the second half counts
+    assert dense.observed_overlap == 0.05 and dense.dt < hertz.time_step  # a dense state gets a smaller step
+    with pytest.raises(ValueError, match="transient"):
+        overlap_time_step(hertz, np.array([0.001]))
+
+
+def test_resume_before_and_after_the_change_of_step_is_bit_for_bit(tmp_path, hertz_pair, monkeypatch):
+    _, uninterrupted = hertz_pair
+    config = RunConfig(**HERTZ)
+    checkpoint = tmp_path / "checkpoint.h5"
+    # a run killed right at the end of its transient leaves a checkpoint from inside the transient
+    import jamrheo.run as run_module
+
+    def killed(*_args):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as patch:
+        patch.setattr(run_module, "_switch_time_step", killed)
+        with pytest.raises(KeyboardInterrupt):
+            simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+    saved = load_checkpoint(checkpoint, config)
+    assert saved.switch_strain is None and 0 < saved.simulation.step < config.transient_steps
+    resumed = simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+    assert physics(resumed.summary) == physics(uninterrupted.summary)
+    # the checkpoint that run left lies in the production, at the new step
+    saved = load_checkpoint(checkpoint, config)
+    assert saved.switch_strain is not None and saved.simulation.dt == uninterrupted.summary["dt"]
+    again = simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=1e9)
+    assert physics(again.summary) == physics(uninterrupted.summary)
+
+
+def test_identity_and_bad_input():
+    # the default rule stays out of the identity (stores written before it existed keep their points) ...
+    assert "dt_rule" not in RunConfig(**{**HERTZ, "dt_rule": "reference"}).identity()
+    # ... and the overlap rule makes another point
+    assert RunConfig(**HERTZ).identity()["dt_rule"] == "overlap"
+    campaign = CampaignConfig(models=["linear", "hertz"], phi=[0.64], rates=[1e-2], transient=0.2, strain=0.4,
+                              n=200, dt_rule="overlap")
+    assert [point.dt_rule for point in campaign.state_points()] == ["overlap", "overlap"]
+    with pytest.raises(ValidationError, match="dt_rule: 'overlap' sets the step"):
+        RunConfig(**{**HERTZ, "model": "linear", "dynamics": "overdamped", "damping": 0.0})
+    with pytest.raises(ValidationError, match="needs transient > 0"):
+        RunConfig(**{**HERTZ, "transient": 0.0})
+    with pytest.raises(ValidationError, match="dt_rule"):
+        RunConfig(**{**HERTZ, "dt_rule": "adaptive"})

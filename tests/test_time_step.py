@@ -8,10 +8,11 @@ from pydantic import ValidationError
 
 from jamrheo import RunConfig, simulate_state_point
 from jamrheo.campaign.spec import CampaignConfig
-from jamrheo.config import REFERENCE_OVERLAP
+from jamrheo.campaign.store import summary_identity
+from jamrheo.config import OVERLAP_RULE_MAX_GROWTH, OVERLAP_RULE_MAX_SHRINK, OVERLAP_SAFETY, REFERENCE_OVERLAP
 from jamrheo.engine import ShearSimulation, bidisperse_system
 from jamrheo.run import TIMING_FIELDS, load_checkpoint
-from jamrheo.time_step import MAX_GROWTH, OVERLAP_SAFETY, overlap_time_step
+from jamrheo.time_step import overlap_time_step, production_config
 
 # Hertz just below phi_J at a high rate: overlaps of a few 1e-3 d, a few seconds per run
 HERTZ = dict(model="hertz", n=200, phi=0.64, rate=1e-2, transient=0.2, strain=0.4, seed=3, dt_rule="overlap")
@@ -86,9 +87,14 @@ def test_the_linear_law_keeps_its_step_and_a_dilute_gas_is_capped():
     assert overlap_time_step(linear, np.array([0.001, 0.002, 0.03])).dt == pytest.approx(linear.time_step, rel=1e-12)
     hertz = RunConfig(**HERTZ)
     no_contacts = overlap_time_step(hertz, np.zeros(10))
-    assert no_contacts.capped and no_contacts.dt == MAX_GROWTH * hertz.time_step
+    assert no_contacts.capped and no_contacts.dt == OVERLAP_RULE_MAX_GROWTH * hertz.time_step
     dense = overlap_time_step(hertz, np.array([0.0, 0.0, 0.04, 0.05]))  # only the second half counts
     assert dense.observed_overlap == 0.05 and dense.dt < hertz.time_step  # a dense state gets a smaller step
+    assert not dense.capped
+    # a law stiffening faster than Hertz (alpha = 3: t_c ~ 1/delta) at large overlaps meets the lower bound
+    steep = RunConfig(**{**HERTZ, "exponent": 3.0})
+    blown = overlap_time_step(steep, np.array([0.3, 0.3]))
+    assert blown.capped and blown.dt == steep.time_step / OVERLAP_RULE_MAX_SHRINK
     with pytest.raises(ValueError, match="transient"):
         overlap_time_step(hertz, np.array([0.001]))
 
@@ -108,12 +114,13 @@ def test_resume_before_and_after_the_change_of_step_is_bit_for_bit(tmp_path, her
         with pytest.raises(KeyboardInterrupt):
             simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
     saved = load_checkpoint(checkpoint, config)
-    assert saved.switch_strain is None and 0 < saved.simulation.step < config.transient_steps
+    assert saved.switch_step is None and 0 < saved.simulation.step < config.transient_steps
     resumed = simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
     assert physics(resumed.summary) == physics(uninterrupted.summary)
     # the checkpoint that run left lies in the production, at the new step
     saved = load_checkpoint(checkpoint, config)
-    assert saved.switch_strain is not None and saved.simulation.dt == uninterrupted.summary["dt"]
+    assert saved.switch_step == uninterrupted.summary["transient_steps"]
+    assert saved.simulation.dt == uninterrupted.summary["dt"]
     again = simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=1e9)
     assert physics(again.summary) == physics(uninterrupted.summary)
 
@@ -132,3 +139,36 @@ def test_identity_and_bad_input():
         RunConfig(**{**HERTZ, "transient": 0.0})
     with pytest.raises(ValidationError, match="dt_rule"):
         RunConfig(**{**HERTZ, "dt_rule": "adaptive"})
+    # a production step up to 4x longer must still leave enough samples
+    with pytest.raises(ValidationError, match="may give only"):
+        RunConfig(**{**HERTZ, "sample_every": 2000})
+    with pytest.raises(ValidationError, match="transient samples"):
+        RunConfig(**{**HERTZ, "transient": 0.001, "sample_every": 200})
+
+
+def test_production_starts_at_the_switch_step_whatever_the_rounding():
+    # strain / (gamma dt) of a whole number m of steps can come out one ulp above m: with 10^7 steps and more a
+    # plain ceiling would then start production one step late
+    config = RunConfig(**{**HERTZ, "rate": 1e-5, "transient": 1.0, "strain": 1.0})
+    rng = np.random.default_rng(5)
+    for m in rng.integers(10**6, 10**9, size=2000):
+        dt = float(rng.uniform(0.5, 2.0)) * config.time_step
+        assert production_config(config, dt, int(m)).transient_steps == m
+
+
+def test_overlap_runs_keep_their_inputs_in_the_results_table(hertz_pair):
+    # the summary's dt and sample_every are the production's; the point's identity must remain its inputs'
+    _, overlap = hertz_pair
+    assert summary_identity(overlap.summary) == RunConfig(**HERTZ).identity()
+    assert overlap.summary["inputs"]["dt"] == overlap.summary["transient_dt"] != overlap.summary["dt"]
+
+
+def test_extensions_and_a_capped_dilute_run_under_the_rule():
+    extended = simulate_state_point(RunConfig(**HERTZ, target_error=1e-4, max_strain=0.6), progress=False).summary
+    assert extended["extensions"] >= 1 and extended["production_strain"] == pytest.approx(0.6, rel=1e-4)
+    assert extended["steps"] == (RunConfig(**HERTZ).transient_steps + extended["production_steps"])
+    # a dilute gas: binary collisions of overlap ~1e-4 d, a step more than twice the reference one
+    dilute = simulate_state_point(RunConfig(**{**HERTZ, "phi": 0.05, "n": 100}), progress=False).summary
+    assert 2.0 * dilute["transient_dt"] < dilute["dt"] <= OVERLAP_RULE_MAX_GROWTH * dilute["transient_dt"]
+    assert dilute["production_strain"] == pytest.approx(HERTZ["strain"], rel=1e-4)
+    assert 0.0 <= dilute["dt_overlap_exceeded_fraction"] <= 0.05

@@ -36,6 +36,14 @@ STEPS_PER_CONTACT = 50
 
 #: Overlap (units of d) at which the stiffness of a nonlinear law is linearised for the default dt.
 REFERENCE_OVERLAP = 0.01
+#: dt_rule "overlap" (``jamrheo.time_step``): the overlap the production step is set from, in units of the largest
+#: overlap seen in the transient's second half; and the bounds of the production step, from 1/MAX_SHRINK to
+#: MAX_GROWTH times the configured (transient) step.
+OVERLAP_SAFETY = 2.0
+OVERLAP_RULE_MAX_GROWTH = 4.0
+OVERLAP_RULE_MAX_SHRINK = 4.0
+#: Fewest transient samples the overlap rule measures from.
+OVERLAP_RULE_MIN_SAMPLES = 2
 
 #: Default production cap, in units of ``strain``, of a run with a target error and no ``max_strain``.
 DEFAULT_MAX_STRAIN_FACTOR = 4.0
@@ -225,8 +233,18 @@ class RunConfig(BaseModel):
         if self.dt_rule == "overlap" and self.dynamics != "inertial":
             raise ValueError("dt_rule: 'overlap' sets the step from the binary contact time of inertial dynamics; "
                              "the overdamped step is set by the relaxation time drag / k_eff: use 'reference'")
-        if self.dt_rule == "overlap" and self.transient <= 0.0:
-            raise ValueError("dt_rule: 'overlap' measures the overlaps during the transient: needs transient > 0")
+        if self.dt_rule == "overlap":
+            if self.transient <= 0.0:
+                raise ValueError("dt_rule: 'overlap' measures the overlaps during the transient: needs transient > 0")
+            if self.transient_steps // self.sampling_interval < OVERLAP_RULE_MIN_SAMPLES:
+                raise ValueError(f"transient: dt_rule 'overlap' needs at least {OVERLAP_RULE_MIN_SAMPLES} transient "
+                                 "samples to measure the overlaps from: lengthen transient or lower sample_every")
+            # the production step may be up to OVERLAP_RULE_MAX_GROWTH times longer: fewer samples
+            fewest = int(self.production_steps / OVERLAP_RULE_MAX_GROWTH) // self.sampling_interval
+            if fewest < MIN_PRODUCTION_SAMPLES:
+                raise ValueError(f"strain: with dt_rule 'overlap' the production run may give only {fewest} samples "
+                                 f"(at least {MIN_PRODUCTION_SAMPLES} needed): increase strain or decrease "
+                                 "sample_every")
         if self.dim == 2 and self.snapshots > 0:
             raise ValueError("snapshots: GSD trajectories are written for 3D systems only (dim = 3)")
         if self.dim == 2 and self.box_aspect[0] != 1.0:

@@ -188,15 +188,16 @@ class _Progress:
     engine_seconds: float = 0.0
     extensions: int = 0
     correlation: _CorrelationBlocks | None = None
-    #: dt_rule "overlap", once the transient is done: the measured overlap scale and the strain of the switch
+    #: dt_rule "overlap", once the transient is done: the measured overlap scale and the (renumbered) step of the
+    #: switch, where production starts
     overlap_step: OverlapTimeStep | None = None
-    switch_strain: float | None = None
+    switch_step: int | None = None
 
     def phase(self, config: RunConfig) -> RunConfig:
         """The configuration the run is in now: ``config`` until the step changes, then its production form."""
-        if self.switch_strain is None:
+        if self.switch_step is None:
             return config
-        return production_config(config, self.simulation.dt, self.switch_strain)
+        return production_config(config, self.simulation.dt, self.switch_step)
 
 
 @dataclass
@@ -286,9 +287,9 @@ def save_checkpoint(path: Path, config: RunConfig, progress: _Progress) -> None:
         handle.attrs["production_steps"] = progress.production_steps
         handle.attrs["extensions"] = progress.extensions
         handle.attrs["relaxation"] = json.dumps(vars(progress.relaxation))
-        if progress.overlap_step is not None and progress.switch_strain is not None:
+        if progress.overlap_step is not None and progress.switch_step is not None:
             handle.attrs["production_dt"] = progress.simulation.dt
-            handle.attrs["switch_strain"] = progress.switch_strain
+            handle.attrs["switch_step"] = progress.switch_step
             handle.attrs["overlap_step"] = json.dumps(vars(progress.overlap_step))
         for key, scalar in scalars.items():
             handle.attrs[key] = scalar
@@ -359,10 +360,10 @@ def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
         engine_seconds = float(handle.attrs["engine_seconds"])
         production_steps = int(handle.attrs["production_steps"])
         extensions = int(handle.attrs["extensions"])
-        overlap_step, switch_strain, production_dt = None, None, None
+        overlap_step, switch_step, production_dt = None, None, None
         if "production_dt" in handle.attrs:
             overlap_step = OverlapTimeStep(**json.loads(handle.attrs["overlap_step"]))
-            switch_strain = float(handle.attrs["switch_strain"])
+            switch_step = int(handle.attrs["switch_step"])
             production_dt = float(handle.attrs["production_dt"])
     simulation = _shear(config, _placed_system(config))
     if production_dt is not None:
@@ -374,7 +375,7 @@ def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
     if correlation_saved is not None:
         correlation = _CorrelationBlocks(correlation.n_bins, correlation.bin_width, *correlation_saved)
     return _Progress(simulation, relaxation, production_steps, chunks, frames, engine_seconds, extensions,
-                     correlation, overlap_step, switch_strain)
+                     correlation, overlap_step, switch_step)
 
 
 def available_cores() -> int:
@@ -415,7 +416,7 @@ def simulate_state_point(
     with tqdm(total=phase.transient_steps + state.production_steps, initial=simulation.step, unit="step",
               disable=not progress, desc=f"phi={config.phi} rate={config.rate:g}", mininterval=1.0,
               smoothing=0.1) as bar:
-        if config.dt_rule == "overlap" and state.switch_strain is None:
+        if config.dt_rule == "overlap" and state.switch_step is None:
             _advance_through(_chunk_stops(config, config.transient_steps), config, state, bar, clock)
             _switch_time_step(config, state)
             phase = state.phase(config)
@@ -458,7 +459,7 @@ def simulate_state_point(
     summary.update(correlation.summary(float(system.box[1])))
     # steps taken: the renumbering at a change of step (``change_time_step``) replaced the transient's count
     steps_taken = int(simulation.step)
-    if state.switch_strain is not None:
+    if state.switch_step is not None:
         steps_taken += config.transient_steps - transient_steps
     if state.overlap_step is not None:
         summary.update({
@@ -570,7 +571,7 @@ def _switch_time_step(config: RunConfig, state: _Progress) -> None:
     # the last transient sample must land on the new count exactly, so that it stays out of production
     samples[:, 0] = np.minimum(samples[:, 0] * (simulation.step / old_steps), simulation.step)
     state.chunks = [samples]
-    state.overlap_step, state.switch_strain = overlap_step, simulation.strain
+    state.overlap_step, state.switch_step = overlap_step, simulation.step
     state.production_steps = state.phase(config).production_steps
 
 

@@ -9,9 +9,10 @@ STEPS_PER_CONTACT steps, and in dense states (δ > δ_ref) with fewer.
 The rule: shear the transient with the configured step; take the largest per-sample maximum overlap over its
 second half, δ_obs (the first half still carries the start-up); linearise at δ_set = OVERLAP_SAFETY δ_obs, so a
 contact that overlaps twice as far as any seen still has STEPS_PER_CONTACT steps per linearised contact time;
-and run the production (and its extensions) with t_c(δ_set) / STEPS_PER_CONTACT, bounded to at most
-MAX_GROWTH times the configured step. The transient's samples are deterministic for a seed on one thread, so the
-rule is too. Whether production overlaps exceed δ_set is recorded (``dt_overlap_exceeded_fraction``).
+and run the production (and its extensions) with t_c(δ_set) / STEPS_PER_CONTACT, bounded to between
+1 / OVERLAP_RULE_MAX_SHRINK and OVERLAP_RULE_MAX_GROWTH times the configured step (``jamrheo.config``). The
+transient's samples are deterministic for a seed on one thread (on K threads, for that K), so the rule is too.
+Whether production overlaps exceed δ_set is recorded (``dt_overlap_exceeded_fraction``).
 
 Changing the step mid-run is exact for the integrator: a step is a map of (r, c, F) to (r, c, F), and the next one
 may use another dt. The Lees–Edwards offset follows from the strain, which must stay continuous:
@@ -27,12 +28,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from jamrheo.config import STEPS_PER_CONTACT, RunConfig
-
-#: The overlap the production step is set from, in units of the largest overlap seen in the transient's second half.
-OVERLAP_SAFETY = 2.0
-#: The production step is at most this many times the configured (transient) step.
-MAX_GROWTH = 4.0
+from jamrheo.config import (
+    OVERLAP_RULE_MAX_GROWTH,
+    OVERLAP_RULE_MAX_SHRINK,
+    OVERLAP_RULE_MIN_SAMPLES,
+    OVERLAP_SAFETY,
+    STEPS_PER_CONTACT,
+    RunConfig,
+)
 
 
 @dataclass(frozen=True)
@@ -43,7 +46,7 @@ class OverlapTimeStep:
         observed_overlap: largest per-sample maximum overlap δ_obs [d] over the second half of the transient.
         set_overlap: δ_set = OVERLAP_SAFETY δ_obs [d], where the stiffness is linearised.
         dt: the production time step [time] wanted (before ``change_time_step`` adjusts it by less than 1e-6).
-        capped: whether MAX_GROWTH bounded it.
+        capped: whether a bound (OVERLAP_RULE_MAX_GROWTH or _MAX_SHRINK) set it.
     """
 
     observed_overlap: float
@@ -55,27 +58,33 @@ class OverlapTimeStep:
 def overlap_time_step(config: RunConfig, transient_max_overlaps: NDArray[np.float64]) -> OverlapTimeStep:
     """The production step of ``config`` (``dt_rule = "overlap"``) from the per-sample maximum overlaps [d] of its
     transient, in the order sampled. Raises ValueError when the transient has fewer than two samples."""
-    if transient_max_overlaps.size < 2:
+    if transient_max_overlaps.size < OVERLAP_RULE_MIN_SAMPLES:
         raise ValueError("transient: the overlap time step needs at least two transient samples; lengthen "
                          "transient or lower sample_every")
     second_half = transient_max_overlaps[transient_max_overlaps.size // 2:]
     observed = float(np.max(second_half))
     configured = config.time_step
-    ceiling = MAX_GROWTH * configured
+    ceiling = OVERLAP_RULE_MAX_GROWTH * configured
+    floor = configured / OVERLAP_RULE_MAX_SHRINK
     if observed <= 0.0:  # no contact in the second half: a dilute gas; the cap is then the only bound
         return OverlapTimeStep(observed, 0.0, ceiling, True)
     set_overlap = OVERLAP_SAFETY * observed
     reduced_mass = 0.5 * config.masses[1]
     wanted = config.contact_model.contact_time(reduced_mass, set_overlap) / STEPS_PER_CONTACT
-    return OverlapTimeStep(observed, set_overlap, min(wanted, ceiling), wanted > ceiling)
+    bounded = min(max(wanted, floor), ceiling)
+    return OverlapTimeStep(observed, set_overlap, bounded, bounded != wanted)
 
 
-def production_config(config: RunConfig, dt: float, strain_at_switch: float) -> RunConfig:
-    """The configuration the production phase runs by: ``config`` with step ``dt`` and the transient strain set
-    to the strain at the switch exactly (so ``transient_steps`` is the renumbered step count there), under the
-    reference rule. The production length, sampling interval, extensions and caps then follow from the new step
-    as in any run."""
-    return config.model_copy(update={"dt": dt, "transient": strain_at_switch, "dt_rule": "reference"})
+def production_config(config: RunConfig, dt: float, switch_step: int) -> RunConfig:
+    """The configuration the production phase runs by: ``config`` with step ``dt`` under the reference rule, its
+    transient ending at the renumbered step ``switch_step``. The production length, sampling interval, extensions
+    and caps then follow from the new step as in any run.
+
+    The transient strain is set half a step short of the switch, (switch_step - 1/2) gamma dt, so that
+    ``transient_steps`` (a ceiling of strain / (gamma dt)) is ``switch_step`` whatever the rounding: at the strain
+    itself a quotient one ulp above a whole number of 10^7 steps would round up to one step more."""
+    transient = (switch_step - 0.5) * config.rate * dt
+    return config.model_copy(update={"dt": dt, "transient": transient, "dt_rule": "reference"})
 
 
 def exceeded_fraction(production_max_overlaps: NDArray[np.float64], set_overlap: float) -> float:

@@ -171,5 +171,6 @@ def read_campaign_file(path: Path) -> CampaignConfig:
 def point_cost(config: RunConfig) -> float:
     """Particle-steps of a point at most: (transient + strain) / (gamma dt) * N, the strain being ``max_strain``
     for a point that extends towards a target error; what its wall time scales with, and what orders the sweep
-    (longest first, so the points that may extend most start first)."""
+    (longest first, so the points that may extend most start first). At the configured step: a point under
+    ``dt_rule = "overlap"`` runs its production with 1/4 to 4 times that (``jamrheo.time_step``)."""
     return (config.transient_steps + config.max_production_steps) * config.n

@@ -69,6 +69,9 @@ def summary_physics_version(summary: dict[str, Any]) -> int:
 def summary_identity(summary: dict[str, Any]) -> dict[str, Any]:
     """The identity of the run a summary describes, from the dt, skin and sampling interval it recorded (summaries
     of earlier versions hold the unresolved inputs, so today's defaults must not be used for them)."""
+    if summary.get("dt_rule", "reference") != "reference":
+        # written after identities were recorded; its dt and sample_every are the production's, not the inputs'
+        return RunConfig(**summary["inputs"]).identity()
     recorded = {"dt": summary["dt"], "skin": summary["skin"], "sample_every": summary["sample_every"]}
     return RunConfig(**{**summary["inputs"], **recorded}).identity()
 
@@ -270,8 +273,9 @@ def _checkpoint_detail(path: Path) -> str:
         with h5py.File(path, "r") as handle:
             step = int(handle.attrs["step"])
             version = int(handle.attrs.get("physics_version", UNRECORDED_PHYSICS_VERSION))
+            numbering = " (in production's step numbering)" if "production_dt" in handle.attrs else ""
     except (OSError, KeyError, ValueError):
         return f"{path} is unreadable: the sweep will fail the point; --retry-failed starts it again from scratch"
     if version != PHYSICS_VERSION:
         return f"checkpoint of physics version {version} (this is {PHYSICS_VERSION}): --recompute-stale discards it"
-    return f"checkpoint at step {step}"
+    return f"checkpoint at step {step}{numbering}"

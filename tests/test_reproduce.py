@@ -345,7 +345,13 @@ def test_reproduce_end_to_end_then_resume_without_rerunning(tmp_path):
     claims = json.loads((out / "claims.json").read_text())["claims"]
     assert [claim["number"] for claim in claims] == list(range(1, 10))
     assert all(claim["verdict"] in (AGREES, DISAGREES, UNDETERMINED) for claim in claims)
-    assert "| 8 |" in (out / "claims.md").read_text()
+    markdown = (out / "claims.md").read_text()
+    assert "| 8 |" in markdown
+    # Table I beside ours, one row per fitted exponent pair, as in exponents.csv
+    table_rows = [line for line in markdown.split("## Table I")[1].split("\n## ")[0].splitlines()
+                  if line.startswith("| ") and not line.startswith("| observable")]
+    with (out / "exponents.csv").open() as handle:
+        assert len(table_rows) == sum(1 for _ in handle) - 1 > 0
 
     again = reproduce(preset_file, out, workers=2, progress=False)
     assert again.sweep.ran == 0 and again.sweep.done == 16 and again.static_computed == 0

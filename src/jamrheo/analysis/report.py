@@ -28,6 +28,12 @@ NOTATION = """<p>Scaling form O = |Φ|<sup>a</sup> F<sub>±</sub>(γ/|Φ|<sup>b<
 (a = y<sub>Φ</sub>, b = y<sub>Φ</sub>/y<sub>γ</sub> in Hatano's notation); exponents minimise the
 Houdayer–Hartmann collapse quality (≈ 1 for a collapse consistent with the error bars); errors from a bootstrap
 over state points and their error bars. Table I values are Hatano's (N = 1000; effective exponents).</p>"""
+#: NOTATION as plain text (Markdown).
+NOTATION_TEXT = ("Scaling form O = |Φ|^a F±(γ/|Φ|^b), Φ = φ_J − φ (a = y_Φ, b = y_Φ/y_γ in Hatano's notation); "
+                 "exponents minimise the Houdayer–Hartmann collapse quality (≈ 1 for a collapse consistent with the "
+                 "error bars); stat: bootstrap over state points and their error bars; sys: the refits of "
+                 "docs/analysis.md (windows, rates, φ_J, correction). Table I values are Hatano's (N = 1000; "
+                 "effective exponents).")
 
 
 def _versions() -> dict[str, str]:
@@ -49,15 +55,15 @@ def _finite(value: Any) -> bool:
     return isinstance(value, int | float) and math.isfinite(value)
 
 
-def _cell(value: Any, error: Any = None, systematic: Any = "absent") -> str:
+def _cell(value: Any, error: Any = None, systematic: Any = "absent", digits: int = 3) -> str:
     """"1.234 ± 0.050" or, where a systematic error is expected, "1.234 ± 0.050 ± 0.100" (stat ± sys), with a
-    missing systematic error written out as "± n/a"."""
+    missing systematic error written out as "± n/a"; ``digits`` after the point."""
     if not _finite(value):
         return "–"
-    text = f"{value:.3f}" + (f" ± {error:.3f}" if _finite(error) else "")
+    text = f"{value:.{digits}f}" + (f" ± {error:.{digits}f}" if _finite(error) else "")
     if isinstance(systematic, str):
         return text
-    return text + (f" ± {systematic:.3f}" if _finite(systematic) else " ± n/a")
+    return text + (f" ± {systematic:.{digits}f}" if _finite(systematic) else " ± n/a")
 
 
 def embedded_figure(png: Path, title: str, caption: str = "") -> str:
@@ -68,31 +74,46 @@ def embedded_figure(png: Path, title: str, caption: str = "") -> str:
             f"{caption_html}<p class='files'>{png.name}, {png.with_suffix('.pdf').name}</p>")
 
 
+#: Columns of the exponent table, in both renderings (HTML header cells, Markdown header cells).
+_EXPONENT_COLUMNS = (
+    ("observable", "observable"), ("model", "model"), ("a ± stat ± sys", "a ± stat ± sys"),
+    ("a, Table I", "a, Table I"), ("b ± stat ± sys", "b ± stat ± sys"), ("b, Table I", "b, Table I"),
+    ("y<sub>γ</sub> = a/b", "y_γ = a/b"), ("β = b − a", "β = b − a"), ("φ<sub>J</sub> used", "φ_J used"),
+    ("φ<sub>J</sub> fitted", "φ_J fitted"), ("quality", "quality"), ("points", "points"),
+)
+
+
+def _exponent_cells(row: dict[str, Any]) -> list[str]:
+    """One row of the exponent table as plain-text cells (the order of _EXPONENT_COLUMNS)."""
+    if _finite(row.get("chi2_red")):
+        quality = f"χ²/dof = {row['chi2_red']:.2f} ({row.get('dof', '?')})"
+    else:
+        quality = f"{row['quality']:.2f}" if _finite(row.get("quality")) else "–"
+    return [
+        str(row["observable"]), str(row["model"]), _cell(row["a"], row["a_err"], row.get("a_sys")),
+        _cell(row["paper_a"], row["paper_a_err"]), _cell(row["b"], row["b_err"], row.get("b_sys")),
+        _cell(row["paper_b"], row["paper_b_err"]),
+        _cell(row["y_gamma"], row["y_gamma_err"], row.get("y_gamma_sys")),
+        _cell(row["beta"], row["beta_err"], row.get("beta_sys")), _cell(row["phi_j"], row.get("phi_j_err"), digits=4),
+        _cell(row.get("phi_j_fit"), row.get("phi_j_fit_err"), digits=4), quality, str(row["n_points"]),
+    ]
+
+
 def exponent_table(rows: list[dict[str, Any]]) -> str:
     """``<table id="exponents">``: our a, b (± stat ± sys, "n/a" where the analysis has no systematic error)
     beside Table I, derived exponents, φ_J (used and fitted), the quality and the number of points."""
-    def quality(row: dict[str, Any]) -> str:
-        if _finite(row.get("chi2_red")):
-            return f"χ²/dof = {row['chi2_red']:.2f} ({row.get('dof', '?')})"
-        return f"{row['quality']:.2f}" if _finite(row.get("quality")) else "–"
+    header = "".join(f"<th>{html_name}</th>" for html_name, _ in _EXPONENT_COLUMNS)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(cell)}</td>" for cell in _exponent_cells(row)) + "</tr>"
+                   for row in rows)
+    return f"<table id='exponents'><tr>{header}</tr>{body}</table>"
 
-    body = "".join(
-        f"<tr><td>{html.escape(row['observable'])}</td><td>{html.escape(row['model'])}</td>"
-        f"<td>{_cell(row['a'], row['a_err'], row.get('a_sys'))}</td>"
-        f"<td>{_cell(row['paper_a'], row['paper_a_err'])}</td>"
-        f"<td>{_cell(row['b'], row['b_err'], row.get('b_sys'))}</td>"
-        f"<td>{_cell(row['paper_b'], row['paper_b_err'])}</td>"
-        f"<td>{_cell(row['y_gamma'], row['y_gamma_err'], row.get('y_gamma_sys'))}</td>"
-        f"<td>{_cell(row['beta'], row['beta_err'], row.get('beta_sys'))}</td>"
-        f"<td>{_cell(row['phi_j'], row.get('phi_j_err'))}</td>"
-        f"<td>{_cell(row.get('phi_j_fit'), row.get('phi_j_fit_err'))}</td>"
-        f"<td>{quality(row)}</td><td>{row['n_points']}</td></tr>"
-        for row in rows
-    )
-    return ("<table id='exponents'><tr><th>observable</th><th>model</th><th>a ± stat ± sys</th><th>a, Table I</th>"
-            "<th>b ± stat ± sys</th><th>b, Table I</th><th>y<sub>γ</sub> = a/b</th><th>β = b − a</th>"
-            "<th>φ<sub>J</sub> used</th><th>φ<sub>J</sub> fitted</th><th>quality</th><th>points</th></tr>"
-            f"{body}</table>")
+
+def exponent_markdown(rows: list[dict[str, Any]]) -> str:
+    """The exponent table of ``exponent_table`` as a Markdown table (for ``claims.md`` and READMEs)."""
+    lines = ["| " + " | ".join(name for _, name in _EXPONENT_COLUMNS) + " |",
+             "|" + "---|" * len(_EXPONENT_COLUMNS)]
+    lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in _exponent_cells(row)) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
 
 
 def metadata_table(rows: list[dict[str, Any]], table: Path, options: dict[str, Any],

@@ -722,13 +722,16 @@ def _markdown_cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
-def claims_markdown(claims: Sequence[Claim], header: str = "") -> str:
-    """``claims.md``: a summary table of the verdicts, then every claim with its checks."""
+def claims_markdown(claims: Sequence[Claim], header: str = "", after_summary: str = "") -> str:
+    """``claims.md``: a summary table of the verdicts, ``after_summary`` (Markdown, e.g. the exponent table), then
+    every claim with its checks."""
     lines = [header.rstrip(), "", "| # | claim | verdict | checks |", "|---|---|---|---|"] if header else [
         "| # | claim | verdict | checks |", "|---|---|---|---|"]
     lines += [f"| {claim.number} | {_markdown_cell(claim.title)} | **{claim.verdict}** | {claim.tally} |"
               for claim in claims]
     lines += ["", VERDICT_RULE, ""]
+    if after_summary:
+        lines += [after_summary.rstrip(), ""]
     for claim in claims:
         lines += [f"## {claim.number}. {claim.title}: {claim.verdict}", "", f"Paper: {claim.statement}", "",
                   f"How: {claim.method}", "", "| check | ours | paper | verdict | why |", "|---|---|---|---|---|"]

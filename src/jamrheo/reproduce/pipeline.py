@@ -354,7 +354,15 @@ def analyze_and_report(
     """
     from jamrheo.analysis.analyze import analyze_table
     from jamrheo.analysis.collapse import CollapseError
-    from jamrheo.analysis.report import NOTATION, embedded_figure, exponent_table, html_page, metadata_table
+    from jamrheo.analysis.report import (
+        NOTATION,
+        NOTATION_TEXT,
+        embedded_figure,
+        exponent_markdown,
+        exponent_table,
+        html_page,
+        metadata_table,
+    )
     from jamrheo.analysis.table import read_table
 
     campaign = preset.campaign
@@ -426,8 +434,10 @@ def analyze_and_report(
     heading = "Overdamped claims" if overdamped else "Claims of Hatano's paper"
     header = (f"# {heading}: preset `{preset.name}`\n\n"
               + "".join(f"- {key}: {value}\n" for key, value in session.items()))
+    table_i = ("\n## Table I: exponents, ours beside the paper's\n\n" + NOTATION_TEXT + "\n\n"
+               + exponent_markdown(payload["exponents"]) if payload else "")
     with io.atomic_path(out_dir / "claims.md") as temporary:
-        temporary.write_text(claims_markdown(claims, header))
+        temporary.write_text(claims_markdown(claims, header, table_i))
     io.write_json(out_dir / "claims.json", {"preset": preset.name, "claims": _json_safe(claims_json(claims))})
     drawn = [path for figure in figures for path in (figure.png, figure.pdf)]
     drawn += [path for png, _, _ in beyond for path in (png, png.with_suffix(".pdf"))]

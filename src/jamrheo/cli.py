@@ -98,6 +98,14 @@ def build_parser() -> argparse.ArgumentParser:
         command.add_argument("--no-systematics", action="store_true",
                              help="skip the refits that give the systematic errors (windows, rates, phi_J, correction)")
 
+    compare = commands.add_parser("compare", help="do the state points two results tables share agree within "
+                                                  "their errors? (a dt, N or strain check; docs/analysis.md)")
+    compare.add_argument("first", type=Path, help="campaign.toml or results table A (the reference)")
+    compare.add_argument("second", type=Path, help="campaign.toml or results table B")
+    compare.add_argument("--labels", default="A,B", help="names of the two, comma-separated (default A,B)")
+    compare.add_argument("--out", type=Path, default=None,
+                         help="write comparison.csv / .json / .png / .pdf here (default: print only)")
+
     reproduce = commands.add_parser("reproduce", help="Hatano's paper end to end: sweep, analysis, Figs. 1-5, "
                                                       "Table I, a verdict on every claim (see docs/reproduce.md)")
     reproduce.add_argument("--preset", default=None, help="a preset (see --list) or the path of a preset .toml")
@@ -222,14 +230,42 @@ def _status(arguments: argparse.Namespace) -> int:
     return 0
 
 
-def _analysis_paths(arguments: argparse.Namespace) -> tuple[Path, Path]:
+def _results_table(source: Path) -> tuple[Path, Path]:
+    """(results table, its directory) of a campaign.toml (WORKSPACE/results.csv) or of a table path."""
     from jamrheo.campaign import RESULTS_CSV, load_campaign
 
-    source: Path = arguments.source
     if source.suffix == ".toml":
         root = load_campaign(source).root
-        return root / RESULTS_CSV, arguments.out or root
-    return source, arguments.out or source.parent
+        return root / RESULTS_CSV, root
+    return source, source.parent
+
+
+def _analysis_paths(arguments: argparse.Namespace) -> tuple[Path, Path]:
+    table, directory = _results_table(arguments.source)
+    return table, arguments.out or directory
+
+
+def _compare(arguments: argparse.Namespace) -> int:
+    from jamrheo.analysis.collapse import CollapseError
+    from jamrheo.analysis.compare import compare_tables, format_comparison, write_comparison
+    from jamrheo.analysis.table import read_table
+    from jamrheo.campaign import CampaignError
+
+    labels = tuple(label.strip() for label in arguments.labels.split(","))
+    if len(labels) != 2 or not all(labels):
+        print(f"jamrheo: error: --labels: two names, comma-separated (got {arguments.labels!r})", file=sys.stderr)
+        return 2
+    try:
+        first, second = (read_table(_results_table(source)[0]) for source in (arguments.first, arguments.second))
+        comparison = compare_tables(first, second)
+    except (CampaignError, CollapseError) as error:
+        print(f"jamrheo: error: {error}", file=sys.stderr)
+        return 2
+    print(format_comparison(comparison, (labels[0], labels[1])))
+    if arguments.out is not None:
+        written = write_comparison(comparison, arguments.out, (labels[0], labels[1]))
+        print("-> " + ", ".join(str(path) for path in written))
+    return 0
 
 
 def _analyze(arguments: argparse.Namespace, with_report: bool) -> int:
@@ -314,6 +350,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _status(arguments)
     if arguments.command in ("analyze", "report"):
         return _analyze(arguments, with_report=arguments.command == "report")
+    if arguments.command == "compare":
+        return _compare(arguments)
     if arguments.command == "reproduce":
         return _reproduce(arguments)
     raise AssertionError(f"unhandled command {arguments.command}")

@@ -1,0 +1,103 @@
+"""`jamrheo compare`: matched state points of two results tables, z-scores, chi^2 verdicts (analysis.compare)."""
+
+import csv
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from jamrheo.analysis.collapse import CollapseError
+from jamrheo.analysis.compare import CONSISTENCY_P, compare_tables
+
+OBSERVABLES = ("shear_stress", "pressure_zz", "temperature")
+
+
+def table(rng, shift_sigmas=0.0, relative_error=0.03, phis=(0.62, 0.63, 0.641, 0.651, 0.66), rates=(1e-3, 1e-2)):
+    """One row per (model, phi, rate): true values 1 + phi + rate, measured with Gaussian noise at the stated
+    error, shifted by ``shift_sigmas`` errors."""
+    rows = []
+    for model in ("linear", "hertz"):
+        for phi in phis:
+            for rate in rates:
+                row = {"model": model, "phi": phi, "rate": rate}
+                for k, name in enumerate(OBSERVABLES):
+                    truth = (k + 1) * (1.0 + phi + rate)
+                    error = relative_error * truth
+                    row[name] = truth + error * (rng.normal() + shift_sigmas)
+                    row[f"{name}_err"] = error
+                    row[f"{name}_marks"] = ""
+                rows.append(row)
+    return rows
+
+
+def test_independent_measurements_of_the_same_points_are_consistent_and_chi2_is_calibrated():
+    rng = np.random.default_rng(1)
+    p_values = []
+    for _ in range(200):
+        comparison = compare_tables(table(rng), table(rng))
+        p_values += [verdict.p_value for verdict in comparison.verdicts]
+    # under the null hypothesis the p-values are uniform: the combined error is right, chi^2 has the right dof
+    assert stats.kstest(p_values, "uniform").pvalue > 1e-3
+    assert np.mean(np.array(p_values) < CONSISTENCY_P) < 3 * CONSISTENCY_P
+
+
+def test_a_shift_of_a_few_errors_is_found_and_measured():
+    rng = np.random.default_rng(2)
+    comparison = compare_tables(table(rng), table(rng, shift_sigmas=3.0))
+    for verdict in comparison.verdicts:
+        assert not verdict.consistent and verdict.points == 20
+        # B = A + 3 sigma on average, sigma = 3% of the value: the ratio is ~1.09
+        assert verdict.mean_ratio == pytest.approx(1.09, abs=4 * verdict.mean_ratio_err)
+    point = comparison.points[0]
+    assert point.z == pytest.approx((point.value_b - point.value_a) / math.hypot(point.error_a, point.error_b))
+
+
+def test_matching_ignores_last_bits_and_reports_what_only_one_table_has():
+    rng = np.random.default_rng(3)
+    rows_a = table(rng)
+    rows_b = [dict(row, phi=row["phi"] + 1e-15) for row in table(rng)[:-2]]  # written by another code
+    rows_b[0]["shear_stress_marks"] = "unconverged"
+    comparison = compare_tables(rows_a, rows_b)
+    assert len(comparison.only_a) == 2 and not comparison.only_b
+    assert comparison.verdicts[0].points == 18 and comparison.verdicts[0].marked == 1
+
+
+def test_bad_tables_are_refused():
+    rng = np.random.default_rng(4)
+    rows = table(rng)
+    with pytest.raises(CollapseError, match="two rows for the state point"):
+        compare_tables(rows + rows[:1], rows)
+    with pytest.raises(CollapseError, match="share no state point"):
+        compare_tables(rows, table(rng, phis=(0.7,)))
+    with pytest.raises(CollapseError, match="no temperature"):
+        compare_tables(rows, [{key: value for key, value in row.items() if not key.startswith("temp")}
+                              for row in rows])
+
+
+def write_csv(path, rows):
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def test_the_command_prints_writes_and_refuses_in_one_line(tmp_path):
+    rng = np.random.default_rng(5)
+    write_csv(tmp_path / "a.csv", table(rng))
+    write_csv(tmp_path / "b.csv", table(rng, shift_sigmas=4.0))
+    command = [sys.executable, "-m", "jamrheo", "compare", str(tmp_path / "a.csv"), str(tmp_path / "b.csv")]
+    result = subprocess.run([*command, "--labels", "dt,2dt", "--out", str(tmp_path / "out")], capture_output=True,
+                            text=True)
+    assert result.returncode == 0, result.stderr
+    assert "shear_stress: chi2 =" in result.stdout and "NOT consistent" in result.stdout
+    saved = json.loads((tmp_path / "out" / "comparison.json").read_text())
+    assert saved["labels"] == ["dt", "2dt"] and all(not verdict["consistent"] for verdict in saved["verdicts"])
+    with (tmp_path / "out" / "comparison.csv").open() as handle:
+        assert sum(1 for _ in handle) == 1 + 3 * 20
+    assert (tmp_path / "out" / "comparison.png").read_bytes().startswith(b"\x89PNG")
+    bad = subprocess.run([*command, "--labels", "only-one"], capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "--labels" in bad.stderr

@@ -45,7 +45,8 @@ class OverlapTimeStep:
     Attributes:
         observed_overlap: largest per-sample maximum overlap δ_obs [d] over the second half of the transient.
         set_overlap: δ_set = OVERLAP_SAFETY δ_obs [d], where the stiffness is linearised.
-        dt: the production time step [time] wanted (before ``change_time_step`` adjusts it by less than 1e-6).
+        dt: the production time step [time] wanted (``change_time_step`` then adjusts it by a relative 1 / (2 m)
+            at most, m the transient's length in new steps).
         capped: whether a bound (OVERLAP_RULE_MAX_GROWTH or _MAX_SHRINK) set it.
     """
 

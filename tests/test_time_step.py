@@ -133,8 +133,6 @@ def test_identity_and_bad_input():
     campaign = CampaignConfig(models=["linear", "hertz"], phi=[0.64], rates=[1e-2], transient=0.2, strain=0.4,
                               n=200, dt_rule="overlap")
     assert [point.dt_rule for point in campaign.state_points()] == ["overlap", "overlap"]
-    with pytest.raises(ValidationError, match="dt_rule: 'overlap' sets the step"):
-        RunConfig(**{**HERTZ, "model": "linear", "dynamics": "overdamped", "damping": 0.0})
     with pytest.raises(ValidationError, match="needs transient > 0"):
         RunConfig(**{**HERTZ, "transient": 0.0})
     with pytest.raises(ValidationError, match="dt_rule"):
@@ -172,3 +170,17 @@ def test_extensions_and_a_capped_dilute_run_under_the_rule():
     assert 2.0 * dilute["transient_dt"] < dilute["dt"] <= OVERLAP_RULE_MAX_GROWTH * dilute["transient_dt"]
     assert dilute["production_strain"] == pytest.approx(HERTZ["strain"], rel=1e-4)
     assert 0.0 <= dilute["dt_overlap_exceeded_fraction"] <= 0.05
+
+
+def test_overdamped_dynamics_takes_the_relaxation_time_at_the_measured_overlap():
+    # Hertz disks just below their phi_J: the step drag / k_eff grows as delta**-1/2 from the reference overlap
+    base = dict(model="hertz", dynamics="overdamped", dim=2, n=128, phi=0.83, rate=1e-2, transient=0.1, strain=0.2,
+                seed=2)
+    reference = simulate_state_point(RunConfig(**base), progress=False).summary
+    overlap = simulate_state_point(RunConfig(**base, dt_rule="overlap"), progress=False).summary
+    expected = reference["dt"] * (REFERENCE_OVERLAP / overlap["dt_overlap_set"]) ** 0.5
+    assert abs(overlap["dt"] / expected - 1.0) <= 0.5 / overlap["transient_steps"]
+    assert overlap["dt"] > reference["dt"] and overlap["steps"] < reference["steps"]
+    for name in ("shear_stress", "pressure_zz"):
+        combined = math.hypot(overlap[f"{name}_err"], reference[f"{name}_err"])
+        assert abs(overlap[name] - reference[name]) < 4.0 * combined, name

@@ -40,8 +40,8 @@ _RUN_OPTIONS: tuple[tuple[str, str, Any, str], ...] = (
     ("--seed", "seed", int, "seed of the initial placement, >= 0 (default 1)"),
     ("--dt", "dt", float, "time step [time] (default: smallest binary contact time / 50; overdamped: "
                           "relaxation time drag / k / 20)"),
-    ("--dt-rule", "dt_rule", str, "reference (default: --dt throughout) or overlap (inertial: production step from "
-                                  "the contact time at twice the largest transient overlap; docs/conventions.md)"),
+    ("--dt-rule", "dt_rule", str, "reference (default: --dt throughout) or overlap (production step from the "
+                                  "stiffness at twice the largest transient overlap; docs/conventions.md)"),
     ("--skin", "skin", float, "Verlet skin [d] (default 0.1)"),
     ("--sample-every", "sample_every", int, "steps between samples (default: production steps / 20000)"),
     ("--snapshots", "snapshots", int, "configurations written to trajectory.gsd (default 0)"),

@@ -159,9 +159,10 @@ class RunConfig(BaseModel):
         dt: time step [time]; default: smallest binary contact time / 50 (inertial) or the single-contact
             relaxation time drag / k_eff / 20 (overdamped); see ``default_dt``. With ``dt_rule = "overlap"``
             the step of the transient only.
-        dt_rule: "reference" (default): ``dt`` throughout. "overlap" (inertial dynamics, transient > 0): the
-            production runs with the contact time linearised at twice the largest overlap seen in the second
-            half of the transient (``jamrheo.time_step``); for the linear law this is the default step.
+        dt_rule: "reference" (default): ``dt`` throughout. "overlap" (transient > 0): the production runs with
+            the step of ``default_dt`` linearised at twice the largest overlap seen in the second half of the
+            transient instead of at REFERENCE_OVERLAP (``jamrheo.time_step``); for the linear law this is the
+            default step.
         skin: Verlet skin [d]; default 0.1.
         sample_every: steps between samples; default: production steps / 20000, at least 1.
         snapshots: configurations written to ``trajectory.gsd``, evenly over the production run of ``strain``
@@ -230,9 +231,6 @@ class RunConfig(BaseModel):
         if self.dynamics == "inertial" and self.drag is not None:
             raise ValueError("drag: the reservoir drag of overdamped dynamics; inertial dynamics dissipates through "
                              "the pair dashpot (damping): drop drag or set dynamics to overdamped")
-        if self.dt_rule == "overlap" and self.dynamics != "inertial":
-            raise ValueError("dt_rule: 'overlap' sets the step from the binary contact time of inertial dynamics; "
-                             "the overdamped step is set by the relaxation time drag / k_eff: use 'reference'")
         if self.dt_rule == "overlap":
             if self.transient <= 0.0:
                 raise ValueError("dt_rule: 'overlap' measures the overlaps during the transient: needs transient > 0")
@@ -329,12 +327,17 @@ class RunConfig(BaseModel):
         of a particle, so this dt is stable below z = STEPS_PER_RELAXATION contacts of stiffness k_eff;
         tests/test_overdamped.py checks the convergence in dt. For Hertz, k_eff grows as delta^1/2: at delta = 0.05 d
         the bound falls to z < 9, and an instability beyond it is caught by the overlap guard, not prevented."""
+        return self.time_step_at_overlap(REFERENCE_OVERLAP)
+
+    def time_step_at_overlap(self, overlap: float) -> float:
+        """The step ``default_dt`` would be with the stiffness linearised at ``overlap`` [d] instead of
+        REFERENCE_OVERLAP (``dt_rule = "overlap"``, ``jamrheo.time_step``); independent of it for the linear law."""
         contact = self.contact_model
         if self.dynamics == "overdamped":
-            stiffness = contact.exponent * contact.stiffness * REFERENCE_OVERLAP ** (contact.exponent - 1.0)
+            stiffness = contact.exponent * contact.stiffness * overlap ** (contact.exponent - 1.0)
             return float(self.drag_coefficient or 1.0) / stiffness / STEPS_PER_RELAXATION
         reduced_mass = 0.5 * self.masses[1]
-        return contact.contact_time(reduced_mass) / STEPS_PER_CONTACT
+        return contact.contact_time(reduced_mass, overlap) / STEPS_PER_CONTACT
 
     @property
     def time_step(self) -> float:

@@ -1,15 +1,17 @@
 """The production time step of a state point from its own overlap scale (``dt_rule = "overlap"``).
 
-The default step (``RunConfig.default_dt``) is t_c / STEPS_PER_CONTACT with the contact time t_c = π √(m_eff /
-k_eff) of two small particles and k_eff = α k δ_ref^(α−1) linearised at the reference overlap δ_ref = 0.01 d. For
-the linear law k_eff does not depend on the overlap; for Hertz (α = 3/2) it grows as δ^(1/2), so t_c ∝ δ^(−1/4):
-near φ_J, where the overlaps are a tenth of δ_ref or less, the default resolves a contact with far more than
-STEPS_PER_CONTACT steps, and in dense states (δ > δ_ref) with fewer.
+The default step (``RunConfig.default_dt``) is set by the stiffness k_eff = α k δ_ref^(α−1) linearised at the
+reference overlap δ_ref = 0.01 d: inertial dynamics takes t_c / STEPS_PER_CONTACT with the contact time t_c =
+π √(m_eff / k_eff) of two small particles, overdamped dynamics the relaxation time ζ_b / k_eff over
+STEPS_PER_RELAXATION. For the linear law k_eff does not depend on the overlap; for Hertz (α = 3/2) it grows as
+δ^(1/2), so t_c ∝ δ^(−1/4) and ζ_b / k_eff ∝ δ^(−1/2): near φ_J, where the overlaps are a tenth of δ_ref or less,
+the default resolves a contact with far more steps than it needs, and in dense states (δ > δ_ref) with fewer.
 
 The rule: shear the transient with the configured step; take the largest per-sample maximum overlap over its
 second half, δ_obs (the first half still carries the start-up); linearise at δ_set = OVERLAP_SAFETY δ_obs, so a
-contact that overlaps twice as far as any seen still has STEPS_PER_CONTACT steps per linearised contact time;
-and run the production (and its extensions) with t_c(δ_set) / STEPS_PER_CONTACT, bounded to between
+contact that overlaps twice as far as any seen still has STEPS_PER_CONTACT steps per linearised contact time
+(overdamped: STEPS_PER_RELAXATION per relaxation time, and the explicit Euler step stays as far inside its
+stability bound as the default's); and run the production (and its extensions) with that step, bounded to between
 1 / OVERLAP_RULE_MAX_SHRINK and OVERLAP_RULE_MAX_GROWTH times the configured step (``jamrheo.config``). The
 transient's samples are deterministic for a seed on one thread (on K threads, for that K), so the rule is too.
 Whether production overlaps exceed δ_set is recorded (``dt_overlap_exceeded_fraction``).
@@ -33,7 +35,6 @@ from jamrheo.config import (
     OVERLAP_RULE_MAX_SHRINK,
     OVERLAP_RULE_MIN_SAMPLES,
     OVERLAP_SAFETY,
-    STEPS_PER_CONTACT,
     RunConfig,
 )
 
@@ -70,8 +71,7 @@ def overlap_time_step(config: RunConfig, transient_max_overlaps: NDArray[np.floa
     if observed <= 0.0:  # no contact in the second half: a dilute gas; the cap is then the only bound
         return OverlapTimeStep(observed, 0.0, ceiling, True)
     set_overlap = OVERLAP_SAFETY * observed
-    reduced_mass = 0.5 * config.masses[1]
-    wanted = config.contact_model.contact_time(reduced_mass, set_overlap) / STEPS_PER_CONTACT
+    wanted = config.time_step_at_overlap(set_overlap)
     bounded = min(max(wanted, floor), ceiling)
     return OverlapTimeStep(observed, set_overlap, bounded, bounded != wanted)
 

@@ -106,6 +106,14 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--out", type=Path, default=None,
                          help="write comparison.csv / .json / .png / .pdf here (default: print only)")
 
+    window = commands.add_parser("window", help="a results table averaged over part of each production run, from "
+                                                "the stored time series (a transient or run-length check)")
+    window.add_argument("campaign", type=Path, help="the campaign file")
+    window.add_argument("--from", dest="start", type=float, default=0.5,
+                        help="start of the window, as a fraction of the production strain (default 0.5)")
+    window.add_argument("--to", dest="end", type=float, default=1.0, help="its end (default 1)")
+    window.add_argument("--out", type=Path, required=True, help="the table to write (.csv; a .parquet twin too)")
+
     reproduce = commands.add_parser("reproduce", help="Hatano's paper end to end: sweep, analysis, Figs. 1-5, "
                                                       "Table I, a verdict on every claim (see docs/reproduce.md)")
     reproduce.add_argument("--preset", default=None, help="a preset (see --list) or the path of a preset .toml")
@@ -297,6 +305,22 @@ def _analyze(arguments: argparse.Namespace, with_report: bool) -> int:
     return 0
 
 
+def _window(arguments: argparse.Namespace) -> int:
+    from jamrheo.analysis.collapse import CollapseError
+    from jamrheo.analysis.strain_windows import write_windowed_table
+    from jamrheo.campaign import CampaignError, load_campaign
+
+    try:
+        target, points, skipped = write_windowed_table(load_campaign(arguments.campaign), arguments.start,
+                                                       arguments.end, arguments.out)
+    except (CampaignError, CollapseError, ValueError) as error:
+        print(f"jamrheo: error: {error}", file=sys.stderr)
+        return 2
+    note = f"; {skipped} finished runs without a time series left out" if skipped else ""
+    print(f"-> {target}: {points} state points, production fraction [{arguments.start:g}, {arguments.end:g}]{note}")
+    return 0
+
+
 def _reproduce(arguments: argparse.Namespace) -> int:
     from jamrheo.campaign import CampaignError
     from jamrheo.reproduce import (
@@ -352,6 +376,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _analyze(arguments, with_report=arguments.command == "report")
     if arguments.command == "compare":
         return _compare(arguments)
+    if arguments.command == "window":
+        return _window(arguments)
     if arguments.command == "reproduce":
         return _reproduce(arguments)
     raise AssertionError(f"unhandled command {arguments.command}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +27,7 @@ def _flatten(prefix: str, value: Any, row: dict[str, Any]) -> None:
         row[prefix] = value
 
 
-def _write_table(rows: list[dict[str, Any]], csv_path: Path, parquet_path: Path) -> None:
+def write_table(rows: list[dict[str, Any]], csv_path: Path, parquet_path: Path) -> None:
     """``rows`` as CSV (columns sorted, job ids first) and, with pyarrow, as Parquet."""
     first = [column for column in ("job_id", "job_ids") if any(column in row for row in rows)]
     columns = first + sorted({key for row in rows for key in row} - set(first))
@@ -41,6 +42,21 @@ def _write_table(rows: list[dict[str, Any]], csv_path: Path, parquet_path: Path)
         return
     with io.atomic_path(parquet_path) as temporary:
         pq.write_table(pa.Table.from_pylist([{key: row.get(key) for key in columns} for row in rows]), str(temporary))
+
+
+def finished_runs(campaign: Campaign) -> Iterator[tuple[Path, dict[str, Any]]]:
+    """(job directory, row of ``runs.csv``) of every finished run of this physics version: the summary flattened
+    (nested keys joined with dots, lists as JSON), its ``inputs`` resolved, plus ``job_id``."""
+    for _, job in campaign.jobs():
+        directory = Path(job.path)
+        if job_state(directory)[0] != "done":  # stale (other physics) and unreadable summaries stay out
+            continue
+        summary = read_summary(directory)
+        summary["inputs"] = summary_identity(summary)  # summaries of earlier versions hold unresolved inputs
+        summary.setdefault("physics_version", summary_physics_version(summary))
+        row: dict[str, Any] = {"job_id": job.id}
+        _flatten("", summary, row)
+        yield directory, row
 
 
 def write_results(campaign: Campaign) -> Path:
@@ -58,21 +74,11 @@ def write_results(campaign: Campaign) -> Path:
     from jamrheo.analysis.mu_i import add_mu_i_columns
     from jamrheo.analysis.table import combine_runs
 
-    rows = []
-    for _, job in campaign.jobs():
-        directory = Path(job.path)
-        if job_state(directory)[0] != "done":  # stale (other physics) and unreadable summaries stay out
-            continue
-        summary = read_summary(directory)
-        summary["inputs"] = summary_identity(summary)  # summaries of earlier versions hold unresolved inputs
-        summary.setdefault("physics_version", summary_physics_version(summary))
-        row: dict[str, Any] = {"job_id": job.id}
-        _flatten("", summary, row)
-        rows.append(row)
-    _write_table(rows, campaign.root / RUNS_CSV, campaign.root / RUNS_PARQUET)
+    rows = [row for _, row in finished_runs(campaign)]
+    write_table(rows, campaign.root / RUNS_CSV, campaign.root / RUNS_PARQUET)
     combined = add_mu_i_columns(combine_runs(rows))
     target = campaign.root / RESULTS_CSV
-    _write_table(combined, target, campaign.root / RESULTS_PARQUET)
+    write_table(combined, target, campaign.root / RESULTS_PARQUET)
     return target
 
 

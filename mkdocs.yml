@@ -20,7 +20,7 @@ hooks:
   - docs/hooks.py
 exclude_docs: |
   hooks.py
-  results/*/workspace/
+  results/**/workspace/
 watch:  # for mkdocs serve (not studies/: their stores change while campaigns run)
   - README.md
   - src/jamrheo

@@ -33,7 +33,8 @@ nav:
   - Scaling analysis: analysis.md
   - Reproducing the paper: reproduce.md
   - Results:
-      - "The quick reproduction (in progress)": results/quick/README.md
+      - "The quick reproduction": results/quick/README.md
+      - "Checks of the quick reproduction": results/quick-checks/README.md
       - "Pilot study: linear model, N = 1000": studies/pilot-linear.md
   - API reference: api.md
 

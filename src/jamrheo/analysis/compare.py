@@ -32,6 +32,8 @@ from jamrheo.analysis.table import OBSERVABLES, model_of
 from jamrheo.statistics import SEED_CONSISTENCY_P
 
 CONSISTENCY_P = SEED_CONSISTENCY_P
+#: State points only one table has that the printed comparison names (comparison.json lists them all).
+SHOWN_UNMATCHED = 6
 #: Significant digits φ and γ are matched to (values written by different codes differ in their last bits).
 MATCH_DIGITS = 10
 
@@ -182,7 +184,10 @@ def format_comparison(comparison: Comparison, labels: tuple[str, str] = ("A", "B
             f"{verdict.largest_z:.2f}; {verdict.marked} marked")
     for name, keys in ((f"only in {a}", comparison.only_a), (f"only in {b}", comparison.only_b)):
         if keys:
-            lines.append(f"{name}: " + ", ".join(f"{key[0]} phi={key[3]:g} rate={key[4]:g}" for key in keys))
+            shown = ", ".join(f"{key[0]} phi={key[3]:g} rate={key[4]:g}" for key in keys[:SHOWN_UNMATCHED])
+            more = f", ... ({len(keys) - SHOWN_UNMATCHED} more; all in comparison.json)" if len(
+                keys) > SHOWN_UNMATCHED else ""
+            lines.append(f"{name}: {len(keys)} state points: {shown}{more}")
     return "\n".join(lines)
 
 

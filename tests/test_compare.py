@@ -11,7 +11,7 @@ import pytest
 from scipy import stats
 
 from jamrheo.analysis.collapse import CollapseError
-from jamrheo.analysis.compare import CONSISTENCY_P, compare_tables
+from jamrheo.analysis.compare import CONSISTENCY_P, compare_tables, state_key
 
 OBSERVABLES = ("shear_stress", "pressure_zz", "temperature")
 
@@ -101,3 +101,26 @@ def test_the_command_prints_writes_and_refuses_in_one_line(tmp_path):
     assert (tmp_path / "out" / "comparison.png").read_bytes().startswith(b"\x89PNG")
     bad = subprocess.run([*command, "--labels", "only-one"], capture_output=True, text=True)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "--labels" in bad.stderr
+
+
+def test_points_without_errors_or_numbers_are_flagged_not_dropped_silently():
+    rng = np.random.default_rng(6)
+    rows_a, rows_b = table(rng), table(rng)
+    rows_a[0]["shear_stress_err"] = rows_b[0]["shear_stress_err"] = 0.0  # a real difference with no error
+    rows_a[1]["shear_stress"] = rows_b[1]["shear_stress"] = 5.0
+    rows_a[1]["shear_stress_err"] = rows_b[1]["shear_stress_err"] = 0.0  # equal, no error
+    rows_b[2]["shear_stress"] = float("nan")
+    comparison = compare_tables(rows_a, rows_b)
+    stress = {point.key: point for point in comparison.points if point.observable == "shear_stress"}
+    first, second, third = (stress[state_key(row)] for row in rows_a[:3])
+    assert math.isinf(first.z) and second.z == 0.0 and math.isnan(third.z)
+    verdict = comparison.verdicts[0]
+    assert verdict.left_out == 1 and verdict.points == 19 and not verdict.consistent and math.isinf(verdict.chi2)
+    # a shift at a few precise points only: the weighted mean ratio's error grows with the scatter
+    rows_c = [dict(row) for row in rows_a]
+    for row in rows_c[:3]:
+        row["pressure_zz"] *= 1.5
+    pressure = compare_tables(table(np.random.default_rng(7)), rows_c).verdicts[1]
+    assert pressure.ratio_scatter_chi2 > 1.0
+    with pytest.raises(CollapseError, match="no 'phi' column"):
+        compare_tables([{key: value for key, value in row.items() if key != "phi"} for row in rows_a], rows_b)

@@ -33,8 +33,15 @@ def test_the_whole_window_is_the_summary_and_halves_are_the_halves(campaign):
         for name in ("shear_stress", "pressure_zz", "temperature"):
             assert row[name] == pytest.approx(float(results[row["phi"]][name]), rel=1e-12)
             assert row[f"{name}_err"] == pytest.approx(float(results[row["phi"]][f"{name}_err"]), rel=1e-12)
-        # whole-production columns that a window would mix with its own are not carried over
-        assert "pressure" not in row and not any(key.startswith("stationarity.") for key in row)
+            # the window's own blocking error, recomputed (over [0, 1]: the run's)
+            assert row[f"{name}_err_blocking"] == pytest.approx(
+                float(results[row["phi"]][f"{name}_err_blocking"]), rel=1e-12)
+        # whole-production statistics that a window would mix with its own are not carried over
+        for column in ("pressure", "pressure_err", "coordination", "dissipation_rate_err", "stationary",
+                       "target_met", "n_samples"):
+            assert column not in row, column
+        assert not any(key.startswith("stationarity.") for key in row)
+        assert row["inputs.n"] == 60 and row["window_samples"] > 0
     late, _ = windowed_rows(campaign, 0.5, 1.0)
     for config, job in campaign.jobs():
         directory = Path(job.path)

@@ -13,7 +13,8 @@ and over the matched points of one observable χ² = Σ z² with as many degrees
 trajectories), so their errors add in quadrature; a point whose error is marked in either table
 (unconverged, non-stationary, inconsistent seeds) is flagged, its error used as the table gives it. A shift
 common to all points that is smaller than their errors goes unseen point by point; the error-weighted mean ratio
-with its error shows it.
+with its error (scaled by √(χ²/dof) of the ratios about it when they scatter beyond their errors) shows it; it
+weights the points by their errors, so a few precise points dominate it: the per-point table says which.
 """
 
 from __future__ import annotations
@@ -39,11 +40,17 @@ MATCH_DIGITS = 10
 
 
 def state_key(row: dict[str, Any]) -> tuple[str, str, int, float, float]:
-    """(model, dynamics, dimension, φ, γ) of a results-table row, φ and γ rounded to MATCH_DIGITS digits."""
+    """(model, dynamics, dimension, φ, γ) of a results-table row, φ and γ rounded to MATCH_DIGITS digits.
+    Raises CollapseError for a row without phi or rate, or with values that are not numbers."""
     dynamics = row.get("inputs.dynamics") or row.get("dynamics") or "inertial"
     dimension = row.get("inputs.dim") or row.get("dim") or 3
-    return (model_of(row), str(dynamics), int(dimension), float(f"{float(row['phi']):.{MATCH_DIGITS}g}"),
-            float(f"{float(row['rate']):.{MATCH_DIGITS}g}"))
+    try:
+        phi, rate, dim = float(row["phi"]), float(row["rate"]), int(dimension)
+    except KeyError as missing:
+        raise CollapseError(f"a row has no {missing} column") from None
+    except (TypeError, ValueError) as error:
+        raise CollapseError(f"a row's phi, rate or dim is not a number ({error})") from None
+    return (model_of(row), str(dynamics), dim, float(f"{phi:.{MATCH_DIGITS}g}"), float(f"{rate:.{MATCH_DIGITS}g}"))
 
 
 @dataclass(frozen=True)
@@ -60,9 +67,15 @@ class PointComparison:
 
     @property
     def z(self) -> float:
-        """(B − A) in units of the combined error."""
+        """(B − A) in units of the combined error: ±inf for a difference with no error, 0 for equal values with none,
+        NaN when a value or an error is not a number (the point then stays out of χ², and is counted)."""
+        difference = self.value_b - self.value_a
         combined = math.hypot(self.error_a, self.error_b)
-        return (self.value_b - self.value_a) / combined if combined > 0 else math.nan
+        if not (math.isfinite(difference) and math.isfinite(combined)):
+            return math.nan
+        if combined > 0:
+            return difference / combined
+        return 0.0 if difference == 0 else math.copysign(math.inf, difference)
 
     @property
     def ratio(self) -> float:
@@ -70,10 +83,10 @@ class PointComparison:
 
     @property
     def ratio_err(self) -> float:
-        """First-order error of B / A: |B/A| √((σ_A/A)² + (σ_B/B)²)."""
-        if self.value_a == 0 or self.value_b == 0:
+        """First-order error of B / A: √((σ_B/A)² + (B σ_A/A²)²) (NaN when A = 0)."""
+        if self.value_a == 0:
             return math.nan
-        return abs(self.ratio) * math.hypot(self.error_a / self.value_a, self.error_b / self.value_b)
+        return math.hypot(self.error_b / self.value_a, self.value_b * self.error_a / self.value_a ** 2)
 
 
 @dataclass(frozen=True)
@@ -87,8 +100,10 @@ class ObservableVerdict:
     consistent: bool
     mean_ratio: float
     mean_ratio_err: float
+    ratio_scatter_chi2: float
     largest_z: float
     marked: int
+    left_out: int
 
 
 @dataclass
@@ -120,21 +135,26 @@ def _by_state(rows: Sequence[dict[str, Any]], label: str) -> dict[tuple[str, str
 def _verdict(observable: str, matched: list[PointComparison]) -> ObservableVerdict:
     from scipy import stats
 
-    usable = [point for point in matched if math.isfinite(point.z)]
+    usable = [point for point in matched if not math.isnan(point.z)]
     chi2 = float(sum(point.z ** 2 for point in usable))
     p_value = float(stats.chi2.sf(chi2, len(usable))) if usable else math.nan
     ratios = [(point.ratio, point.ratio_err) for point in usable
               if math.isfinite(point.ratio) and math.isfinite(point.ratio_err) and point.ratio_err > 0]
+    mean_ratio = mean_ratio_err = scatter_chi2 = math.nan
     if ratios:
+        values = np.array([ratio for ratio, _ in ratios])
         weights = np.array([1.0 / error ** 2 for _, error in ratios])
-        mean_ratio = float(np.sum(weights * np.array([ratio for ratio, _ in ratios])) / np.sum(weights))
+        mean_ratio = float(np.sum(weights * values) / np.sum(weights))
         mean_ratio_err = float(1.0 / math.sqrt(np.sum(weights)))
-    else:
-        mean_ratio = mean_ratio_err = math.nan
+        # ratios scattering beyond their errors about the mean (a drift at some points only): the error is
+        # scaled by sqrt(chi2/dof), as a weighted mean of inconsistent values should be (PDG practice)
+        if len(ratios) > 1:
+            scatter_chi2 = float(np.sum(weights * (values - mean_ratio) ** 2) / (len(ratios) - 1))
+            mean_ratio_err *= math.sqrt(max(1.0, scatter_chi2))
     largest = max((abs(point.z) for point in usable), default=math.nan)
     return ObservableVerdict(observable, len(usable), chi2, p_value,
-                             bool(usable) and not p_value < CONSISTENCY_P, mean_ratio, mean_ratio_err, largest,
-                             sum(point.marked for point in usable))
+                             bool(usable) and not p_value < CONSISTENCY_P, mean_ratio, mean_ratio_err,
+                             scatter_chi2, largest, sum(point.marked for point in usable), len(matched) - len(usable))
 
 
 def compare_tables(rows_a: Sequence[dict[str, Any]], rows_b: Sequence[dict[str, Any]],
@@ -155,10 +175,12 @@ def compare_tables(rows_a: Sequence[dict[str, Any]], rows_b: Sequence[dict[str, 
             for label, row in (("table A", row_a), ("table B", row_b)):
                 if observable not in row or f"{observable}_err" not in row:
                     raise CollapseError(f"{label}: no {observable} / {observable}_err columns")
-            points.append(PointComparison(
-                key, observable, float(row_a[observable]), float(row_a[f"{observable}_err"]),
-                float(row_b[observable]), float(row_b[f"{observable}_err"]),
-                _is_marked(row_a, observable) or _is_marked(row_b, observable)))
+            try:
+                values = [float(row[name]) for row in (row_a, row_b) for name in (observable, f"{observable}_err")]
+            except (TypeError, ValueError):
+                raise CollapseError(f"{observable} at {key}: a value or error is not a number") from None
+            points.append(PointComparison(key, observable, values[0], values[1], values[2], values[3],
+                                          _is_marked(row_a, observable) or _is_marked(row_b, observable)))
     verdicts = [_verdict(observable, [point for point in points if point.observable == observable])
                 for observable in observables]
     return Comparison(points, verdicts, sorted(set(table_a) - set(table_b)), sorted(set(table_b) - set(table_a)))
@@ -180,8 +202,9 @@ def format_comparison(comparison: Comparison, labels: tuple[str, str] = ("A", "B
         lines.append(
             f"{verdict.observable}: chi2 = {verdict.chi2:.2f} over {verdict.points} points, p = {verdict.p_value:.3g}"
             f" -> {'consistent' if verdict.consistent else 'NOT consistent'} within the statistical errors; "
-            f"weighted mean ratio {verdict.mean_ratio:.4f} ± {verdict.mean_ratio_err:.4f}; largest |z| "
-            f"{verdict.largest_z:.2f}; {verdict.marked} marked")
+            f"weighted mean ratio {verdict.mean_ratio:.4f} ± {verdict.mean_ratio_err:.4f} (scatter chi2/dof "
+            f"{verdict.ratio_scatter_chi2:.2f}); largest |z| {verdict.largest_z:.2f}; {verdict.marked} marked"
+            + (f"; {verdict.left_out} left out (no number)" if verdict.left_out else ""))
     for name, keys in ((f"only in {a}", comparison.only_a), (f"only in {b}", comparison.only_b)):
         if keys:
             shown = ", ".join(f"{key[0]} phi={key[3]:g} rate={key[4]:g}" for key in keys[:SHOWN_UNMATCHED])

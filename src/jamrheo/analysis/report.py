@@ -24,16 +24,14 @@ STYLE = """body{font-family:sans-serif;max-width:1100px;margin:2em auto}img{max-
 table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:3px 8px;text-align:left;vertical-align:top}
 .files{color:#666;font-size:small}.agrees{background:#e3f4e3}.disagrees{background:#f8dede}
 .undetermined{background:#f2f2f2}"""
-NOTATION = """<p>Scaling form O = |Φ|<sup>a</sup> F<sub>±</sub>(γ/|Φ|<sup>b</sup>), Φ = φ<sub>J</sub> − φ
-(a = y<sub>Φ</sub>, b = y<sub>Φ</sub>/y<sub>γ</sub> in Hatano's notation); exponents minimise the
-Houdayer–Hartmann collapse quality (≈ 1 for a collapse consistent with the error bars); errors from a bootstrap
-over state points and their error bars. Table I values are Hatano's (N = 1000; effective exponents).</p>"""
-#: NOTATION as plain text (Markdown).
+#: The scaling form and the meaning of the errors, as text (Markdown) and as HTML (the same words).
 NOTATION_TEXT = ("Scaling form O = |Φ|^a F±(γ/|Φ|^b), Φ = φ_J − φ (a = y_Φ, b = y_Φ/y_γ in Hatano's notation); "
                  "exponents minimise the Houdayer–Hartmann collapse quality (≈ 1 for a collapse consistent with the "
-                 "error bars); stat: bootstrap over state points and their error bars; sys: the refits of "
-                 "docs/analysis.md (windows, rates, φ_J, correction). Table I values are Hatano's (N = 1000; "
-                 "effective exponents).")
+                 "error bars); stat: bootstrap over the state points within their error bars; sys: the largest shift "
+                 "among the refits of docs/analysis.md (|Φ| window, rates dropped, φ_J fitted, |Φ| → 0 "
+                 "extrapolation, correction to scaling, marked points excluded). Table I values are Hatano's "
+                 "(N = 1000; effective exponents).")
+NOTATION = "<p>" + html.escape(NOTATION_TEXT) + "</p>"
 
 
 def _versions() -> dict[str, str]:
@@ -79,7 +77,7 @@ _EXPONENT_COLUMNS = (
     ("observable", "observable"), ("model", "model"), ("a ± stat ± sys", "a ± stat ± sys"),
     ("a, Table I", "a, Table I"), ("b ± stat ± sys", "b ± stat ± sys"), ("b, Table I", "b, Table I"),
     ("y<sub>γ</sub> = a/b", "y_γ = a/b"), ("β = b − a", "β = b − a"), ("φ<sub>J</sub> used", "φ_J used"),
-    ("φ<sub>J</sub> fitted", "φ_J fitted"), ("quality", "quality"), ("points", "points"),
+    ("φ<sub>J</sub> fitted ± stat ± sys", "φ_J fitted ± stat ± sys"), ("quality", "quality"), ("points", "points"),
 )
 
 
@@ -95,7 +93,8 @@ def _exponent_cells(row: dict[str, Any]) -> list[str]:
         _cell(row["paper_b"], row["paper_b_err"]),
         _cell(row["y_gamma"], row["y_gamma_err"], row.get("y_gamma_sys")),
         _cell(row["beta"], row["beta_err"], row.get("beta_sys")), _cell(row["phi_j"], row.get("phi_j_err"), digits=4),
-        _cell(row.get("phi_j_fit"), row.get("phi_j_fit_err"), digits=4), quality, str(row["n_points"]),
+        _cell(row.get("phi_j_fit"), row.get("phi_j_fit_err"), row.get("phi_j_fit_sys"), digits=4), quality,
+        str(row["n_points"]),
     ]
 
 

@@ -7,8 +7,10 @@ F0 --to F1 --out TABLE`` writes a results table like ``results.csv`` whose obser
 the production strain fraction [F0, F1] of each run: mean and error from ``statistics.time_average`` (the same
 estimator as the run's own summary), "unconverged" marks where that window's error has not converged. The
 stationarity check of the whole run is not redone for a window (its ``stationarity.*`` columns are dropped), and
-the other columns are the run's. Needs each finished point's ``timeseries.h5`` (a store whose series were not
-kept, such as a committed one, has only its summaries).
+the run's other statistics of its whole production (other averages, blocking errors, correlation strains,
+flags) are dropped too: what remains is the run's inputs and metadata, and the window's S, P_zz and T with their
+errors, blocking errors and correlation strains. Needs each finished point's ``timeseries.h5`` (a store whose
+series were not kept, such as a committed one, has only its summaries).
 """
 
 from __future__ import annotations
@@ -29,6 +31,20 @@ from jamrheo.statistics import time_average
 TIMESERIES_FILE = "timeseries.h5"
 #: Fewest samples a window may hold (the error estimate needs some autocorrelation times of data).
 MIN_WINDOW_SAMPLES = 64
+
+
+#: Columns of a run's summary that describe its whole production (not the window): left out of a windowed row
+#: rather than shown beside the window's own statistics.
+WHOLE_RUN_FLAGS = frozenset({"stationary", "target_met", "n_samples", "transient_detected_strain", "extensions",
+                             "errors_unconverged", "production_strain", "production_steps"})
+
+
+def _whole_run_statistic(column: str) -> bool:
+    """Whether ``column`` is a statistic of the whole production: an average (or its error, blocking error,
+    correlation strain) of any summary observable, the stationarity checks, or a run-level flag."""
+    if column.startswith("stationarity.") or column in WHOLE_RUN_FLAGS:
+        return True
+    return any(column == name or column.startswith(f"{name}_") for name in COMBINED)
 
 
 def production_window(steps: np.ndarray, strains: np.ndarray, production_first_step: int, start: float,
@@ -68,14 +84,14 @@ def windowed_rows(campaign: Campaign, start: float, end: float) -> tuple[list[di
         if np.count_nonzero(window) < MIN_WINDOW_SAMPLES:
             raise CollapseError(f"{directory}: the window [{start}, {end}] of its production holds "
                                 f"{np.count_nonzero(window)} samples (at least {MIN_WINDOW_SAMPLES}): widen it")
-        # the other averages are the whole production's: left out rather than mixed with the window's
-        others = tuple(name for name in COMBINED if name not in OBSERVABLES)
-        windowed = {key: value for key, value in row.items()
-                    if not key.startswith("stationarity.") and not key.startswith(others)}
+        windowed = {key: value for key, value in row.items() if not _whole_run_statistic(key)}
+        strain_per_sample = float(np.median(np.diff(series["strain"][window]))) if np.count_nonzero(window) > 1 else 0.0
         unconverged = []
         for name in OBSERVABLES:
             average = time_average(series[name][window])
-            windowed[name], windowed[f"{name}_err"] = average.mean, average.error
+            windowed.update({name: average.mean, f"{name}_err": average.error,
+                             f"{name}_err_blocking": average.blocking_error,
+                             f"{name}_correlation_strain": average.tau * strain_per_sample})
             if not average.converged:
                 unconverged.append(name)
         windowed["errors_unconverged"] = json.dumps(unconverged)

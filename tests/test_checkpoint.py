@@ -19,8 +19,13 @@ def test_resume_from_checkpoint_is_bit_for_bit(tmp_path):
     simulate_state_point(CONFIG, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
     saved_step = load_checkpoint(checkpoint, CONFIG).simulation.step
     assert 0 < saved_step < reference.summary["steps"]
+    saved = load_checkpoint(checkpoint, CONFIG)
     resumed = simulate_state_point(CONFIG, progress=False, checkpoint=checkpoint, checkpoint_seconds=1e9)
     assert physics(resumed.summary) == physics(reference.summary)
+    # the wall time of a resumed run counts its earlier sitting too (engine time is part of wall time)
+    assert saved.earlier_wall_seconds >= saved.engine_seconds > 0.0
+    assert resumed.summary["wall_seconds"] >= saved.earlier_wall_seconds + (
+        resumed.summary["engine_seconds"] - saved.engine_seconds)
     assert len(resumed.frames) == len(reference.frames) == 2
     for mine, theirs in zip(resumed.frames, reference.frames, strict=True):
         assert (mine["positions"] == theirs["positions"]).all() and mine["step"] == theirs["step"]

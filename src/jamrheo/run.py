@@ -192,6 +192,14 @@ class _Progress:
     #: switch, where production starts
     overlap_step: OverlapTimeStep | None = None
     switch_step: int | None = None
+    #: wall time [s] of the earlier sittings of a resumed run, and when this sitting started (time.perf_counter)
+    earlier_wall_seconds: float = 0.0
+    sitting_start: float = field(default_factory=time.perf_counter)
+
+    @property
+    def wall_seconds(self) -> float:
+        """Wall time of the run so far, every sitting included."""
+        return self.earlier_wall_seconds + time.perf_counter() - self.sitting_start
 
     def phase(self, config: RunConfig) -> RunConfig:
         """The configuration the run is in now: ``config`` until the step changes, then its production form."""
@@ -284,6 +292,7 @@ def save_checkpoint(path: Path, config: RunConfig, progress: _Progress) -> None:
         handle.attrs["config"] = json.dumps(config.identity(), sort_keys=True)
         handle.attrs["physics_version"] = PHYSICS_VERSION
         handle.attrs["engine_seconds"] = progress.engine_seconds
+        handle.attrs["wall_seconds"] = progress.wall_seconds
         handle.attrs["production_steps"] = progress.production_steps
         handle.attrs["extensions"] = progress.extensions
         handle.attrs["relaxation"] = json.dumps(vars(progress.relaxation))
@@ -358,6 +367,8 @@ def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
             frames.append(frame)
         relaxation = RelaxationResult(**json.loads(handle.attrs["relaxation"]))
         engine_seconds = float(handle.attrs["engine_seconds"])
+        # checkpoints written before wall time was kept: their engine time is a lower bound of it
+        earlier_wall_seconds = float(handle.attrs.get("wall_seconds", engine_seconds))
         production_steps = int(handle.attrs["production_steps"])
         extensions = int(handle.attrs["extensions"])
         overlap_step, switch_step, production_dt = None, None, None
@@ -375,7 +386,7 @@ def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
     if correlation_saved is not None:
         correlation = _CorrelationBlocks(correlation.n_bins, correlation.bin_width, *correlation_saved)
     return _Progress(simulation, relaxation, production_steps, chunks, frames, engine_seconds, extensions,
-                     correlation, overlap_step, switch_step)
+                     correlation, overlap_step, switch_step, earlier_wall_seconds)
 
 
 def available_cores() -> int:
@@ -405,6 +416,7 @@ def simulate_state_point(
         state = load_checkpoint(checkpoint, config)
     else:
         state = _start(config)
+    state.sitting_start = wall_start
     simulation = state.simulation
     simulation.threads = threads
     system = simulation.system
@@ -497,7 +509,7 @@ def simulate_state_point(
         "threads": simulation.threads,
         "fire_iterations": state.relaxation.iterations,
         "fire_converged": state.relaxation.converged,
-        "wall_seconds": time.perf_counter() - wall_start,
+        "wall_seconds": state.wall_seconds,
         "engine_seconds": state.engine_seconds,
         "steps_per_second": steps_taken / state.engine_seconds if state.engine_seconds > 0 else float("nan"),
         "jamrheo_version": version("jamrheo"),

@@ -107,11 +107,16 @@ def exponent_table(rows: list[dict[str, Any]]) -> str:
     return f"<table id='exponents'><tr>{header}</tr>{body}</table>"
 
 
+def markdown_cell(text: str) -> str:
+    """``text`` made safe for one cell of a Markdown table: pipes escaped, line breaks as spaces."""
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
 def exponent_markdown(rows: list[dict[str, Any]]) -> str:
     """The exponent table of ``exponent_table`` as a Markdown table (for ``claims.md`` and READMEs)."""
     lines = ["| " + " | ".join(name for _, name in _EXPONENT_COLUMNS) + " |",
              "|" + "---|" * len(_EXPONENT_COLUMNS)]
-    lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in _exponent_cells(row)) + " |" for row in rows]
+    lines += ["| " + " | ".join(markdown_cell(cell) for cell in _exponent_cells(row)) + " |" for row in rows]
     return "\n".join(lines) + "\n"
 
 

@@ -30,6 +30,7 @@ import numpy as np
 
 from jamrheo.analysis.analyze import PAPER_TABLE_I
 from jamrheo.analysis.collapse import CollapseError, ScalingData, bagnold_slope
+from jamrheo.analysis.report import markdown_cell
 from jamrheo.analysis.table import scaling_data
 from jamrheo.reproduce.static_pressure import StaticExponent
 
@@ -718,16 +719,12 @@ def claims_json(claims: Sequence[Claim]) -> list[dict[str, Any]]:
              "checks": [{**asdict(check), "ours": check.ours} for check in claim.checks]} for claim in claims]
 
 
-def _markdown_cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
 def claims_markdown(claims: Sequence[Claim], header: str = "", after_summary: str = "") -> str:
     """``claims.md``: a summary table of the verdicts, ``after_summary`` (Markdown, e.g. the exponent table), then
     every claim with its checks."""
     lines = [header.rstrip(), "", "| # | claim | verdict | checks |", "|---|---|---|---|"] if header else [
         "| # | claim | verdict | checks |", "|---|---|---|---|"]
-    lines += [f"| {claim.number} | {_markdown_cell(claim.title)} | **{claim.verdict}** | {claim.tally} |"
+    lines += [f"| {claim.number} | {markdown_cell(claim.title)} | **{claim.verdict}** | {claim.tally} |"
               for claim in claims]
     lines += ["", VERDICT_RULE, ""]
     if after_summary:
@@ -735,8 +732,8 @@ def claims_markdown(claims: Sequence[Claim], header: str = "", after_summary: st
     for claim in claims:
         lines += [f"## {claim.number}. {claim.title}: {claim.verdict}", "", f"Paper: {claim.statement}", "",
                   f"How: {claim.method}", "", "| check | ours | paper | verdict | why |", "|---|---|---|---|---|"]
-        lines += [f"| {_markdown_cell(check.label)} | {_markdown_cell(check.ours)} | {_markdown_cell(check.expected)} "
-                  f"| {check.verdict} | {_markdown_cell(check.reason)} |" for check in claim.checks]
+        lines += [f"| {markdown_cell(check.label)} | {markdown_cell(check.ours)} | {markdown_cell(check.expected)} "
+                  f"| {check.verdict} | {markdown_cell(check.reason)} |" for check in claim.checks]
         lines.append("")
     return "\n".join(lines) + "\n"
 

@@ -66,13 +66,19 @@ def summary_physics_version(summary: dict[str, Any]) -> int:
     return int(summary.get("physics_version", UNRECORDED_PHYSICS_VERSION))
 
 
+#: Inputs that a resolved summary holds and an unresolved one (written before identities) may lack.
+RECORDED_RESOLUTION = ("dt", "skin", "sample_every")
+
+
 def summary_identity(summary: dict[str, Any]) -> dict[str, Any]:
-    """The identity of the run a summary describes, from the dt, skin and sampling interval it recorded (summaries
-    of earlier versions hold the unresolved inputs, so today's defaults must not be used for them)."""
-    if summary.get("dt_rule", "reference") != "reference":
-        # written after identities were recorded; its dt and sample_every are the production's, not the inputs'
-        return RunConfig(**summary["inputs"]).identity()
-    recorded = {"dt": summary["dt"], "skin": summary["skin"], "sample_every": summary["sample_every"]}
+    """The identity of the run a summary describes: its ``inputs`` when they were written resolved; else (summaries
+    of earlier versions hold the unresolved inputs, so today's defaults must not be used for them) the inputs with
+    the dt, skin and sampling interval the run recorded. Resolved inputs come first because the recorded values can
+    be the production's rather than the inputs' (``dt_rule = "overlap"``)."""
+    inputs = summary["inputs"]
+    if all(inputs.get(key) is not None for key in RECORDED_RESOLUTION):
+        return RunConfig(**inputs).identity()
+    recorded = {key: summary[key] for key in RECORDED_RESOLUTION}
     return RunConfig(**{**summary["inputs"], **recorded}).identity()
 
 

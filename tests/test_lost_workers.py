@@ -1,5 +1,6 @@
-"""A sweep whose own local cluster has lost every worker stops with one line instead of waiting forever
-(seen: a scheduler dropped both workers after missed heartbeats and did not replace them)."""
+"""A sweep whose own local cluster has lost every worker replaces the cluster and goes on, and stops with one line
+when the replacements lose theirs too (seen: nannies gone for good after repeated worker kills on a loaded CI
+machine, and a scheduler that dropped both workers after missed heartbeats)."""
 
 from __future__ import annotations
 
@@ -17,19 +18,44 @@ from tiny_campaigns import TWO_POINTS
 sweep_module = importlib.import_module("jamrheo.campaign.sweep")
 
 
-def test_a_sweep_with_no_worker_left_stops_and_says_how_to_resume(tmp_path, monkeypatch) -> None:
+def clusters_whose_first_ones_have_no_worker(monkeypatch, empty: int | None) -> list[int]:
+    """Make the sweep's LocalCluster: the first ``empty`` clusters (all if None) without a worker, the others with
+    one in-process worker; returns the list of worker counts of the clusters made, filled as they are made."""
     real_cluster = dask.distributed.LocalCluster
+    made: list[int] = []
 
-    def cluster_without_workers(**options):
-        return real_cluster(**{**options, "n_workers": 0, "processes": False})
+    def cluster(**options):
+        n_workers = 0 if empty is None or len(made) < empty else 1
+        made.append(n_workers)
+        return real_cluster(**{**options, "n_workers": n_workers, "processes": False})
 
-    monkeypatch.setattr(dask.distributed, "LocalCluster", cluster_without_workers)
+    monkeypatch.setattr(dask.distributed, "LocalCluster", cluster)
     monkeypatch.setattr(sweep_module, "NO_WORKERS_GRACE_SECONDS", 1.0)
     monkeypatch.setattr(sweep_module, "CLUSTER_POLL_SECONDS", 0.2)
+    return made
+
+
+def test_a_cluster_that_lost_every_worker_is_replaced_and_the_sweep_finishes(tmp_path, monkeypatch, capsys) -> None:
+    made = clusters_whose_first_ones_have_no_worker(monkeypatch, empty=2)
+    path = tmp_path / "campaign.toml"
+    path.write_text(TWO_POINTS)
+    report = sweep(load_campaign(path), progress=False)
+    assert made == [0, 0, 1]
+    assert report.done == 2 and not report.failed
+    assert len(list((tmp_path / "workspace").glob("workspace/*/summary.json"))) == 2
+    messages = capsys.readouterr().err
+    assert "replaced by a new one (1 of at most 3); 2 unfinished points" in messages
+    assert "replaced by a new one (2 of at most 3)" in messages
+
+
+def test_a_sweep_whose_clusters_keep_no_worker_stops_and_says_how_to_resume(tmp_path, monkeypatch) -> None:
+    made = clusters_whose_first_ones_have_no_worker(monkeypatch, empty=None)
+    monkeypatch.setattr(sweep_module, "MAX_CLUSTER_REPLACEMENTS", 1)
     path = tmp_path / "campaign.toml"
     path.write_text(TWO_POINTS)
     started = time.monotonic()
-    with pytest.raises(CampaignError, match=r"no worker for 1 s.*run the same command again"):
+    with pytest.raises(CampaignError, match=r"no worker for 1 s, 2 clusters in a row.*run the same command again"):
         sweep(load_campaign(path), progress=False)
     assert time.monotonic() - started < 60
+    assert made == [0, 0]
     assert not list((tmp_path / "workspace").glob("workspace/*/summary.json"))

@@ -2,7 +2,8 @@
 
 Faults it survives (tests/test_campaign.py, tests/test_fault_injection.py): a killed worker (its point resumes
 from its checkpoint, resubmitted up to MAX_RESUBMITS times beyond Dask's own retries), a duplicate task (the
-point's lock and summary are checked again), a lost scheduler (one line, exit 2, a rerun resumes), a point that
+point's lock and summary are checked again), a local cluster left without any worker (replaced by a new one,
+MAX_CLUSTER_REPLACEMENTS times), a lost scheduler (one line, exit 2, a rerun resumes), a point that
 fails (recorded, the others go on), a damaged file (reported by name, the point failed, ``--retry-failed``).
 """
 
@@ -129,8 +130,6 @@ def sweep(
     by another physics version, their old results moved to ``superseded/physics-vN/`` in the job's directory.
     Jobs of earlier jamrheo versions are first moved to their resolved state points (``store.adopt_legacy_jobs``).
     """
-    from dask.distributed import Client, LocalCluster
-
     from jamrheo.run import available_cores
 
     root = campaign.root
@@ -166,51 +165,95 @@ def sweep(
             distributed_logs = [logging.getLogger(name) for name in ("distributed", "distributed.client",
                                                                      "distributed.core", "distributed.comm")]
             log_levels = [log.level for log in distributed_logs]
-            if scheduler is not None:
-                try:
-                    client = Client(scheduler, timeout="30s")
-                except (OSError, TimeoutError) as error:
-                    raise CampaignError(f"--scheduler: cannot reach the Dask scheduler at {scheduler} "
-                                        f"({type(error).__name__}); is it running?") from None
-                # a remote scheduler that goes away makes the client log a traceback per reconnection attempt;
-                # the sweep reports the loss itself, in one line (SchedulerLost below)
-                for log in distributed_logs:
-                    log.setLevel(logging.CRITICAL)
-                cluster = None
-                cores: int | None = None  # a remote cluster's tasks find out their own (cores_per_task)
-            else:
-                n_workers = workers or os.cpu_count() or 1
-                cluster = LocalCluster(
-                    n_workers=n_workers, threads_per_worker=1, processes=True,
-                    # the scheduler serves HTTP even without a dashboard; a free port (":0") keeps two sweeps on
-                    # one machine from warning about port 8787
-                    dashboard_address=":0", silence_logs=40,
-                )
-                client = Client(cluster)
-                cores = max(1, available_cores() // n_workers)  # the local workers share this machine's cores
             try:
-                failed = _run_points(client, todo, campaign.config.checkpoint_seconds, progress, cores,
-                                     NO_WORKERS_GRACE_SECONDS if cluster is not None else None)
-            except WorkersLost:
-                raise CampaignError(
-                    f"the local Dask cluster has had no worker for {NO_WORKERS_GRACE_SECONDS:.0f} s (its workers were "
-                    "dropped and not replaced): finished points are kept and unfinished ones resume from their "
-                    "checkpoints; run the same command again"
-                ) from None
-            except SchedulerLost:
-                raise CampaignError(
-                    f"lost the connection to the Dask scheduler{' at ' + scheduler if scheduler else ''}: finished "
-                    "points are kept and unfinished ones resume from their checkpoints; run the same command again"
-                ) from None
+                if scheduler is not None:
+                    _run_on_scheduler(scheduler, todo, campaign.config.checkpoint_seconds, progress,
+                                      distributed_logs, failed)
+                else:
+                    _run_on_local_clusters(workers or os.cpu_count() or 1, todo,
+                                           campaign.config.checkpoint_seconds, progress, available_cores(), failed)
             finally:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
                 for log, level in zip(distributed_logs, log_levels, strict=True):
                     log.setLevel(level)
         results = write_results(campaign)
     done = sum(1 for status in point_statuses(campaign) if status.state == "done")
     return SweepReport(len(todo), done, failed, skipped_failed, results, skipped_stale)
+
+
+def _run_on_scheduler(
+    scheduler: str, todo: list[tuple[RunConfig, Path]], checkpoint_seconds: float,
+    progress: bool, distributed_logs: list[logging.Logger], failed: list[str],
+) -> None:
+    """Run ``todo`` on an existing scheduler (its workers come and go at the cluster's will: no watch on them)."""
+    from dask.distributed import Client
+
+    try:
+        client = Client(scheduler, timeout="30s")
+    except (OSError, TimeoutError) as error:
+        raise CampaignError(f"--scheduler: cannot reach the Dask scheduler at {scheduler} "
+                            f"({type(error).__name__}); is it running?") from None
+    # a remote scheduler that goes away makes the client log a traceback per reconnection attempt; the sweep
+    # reports the loss itself, in one line (SchedulerLost below)
+    for log in distributed_logs:
+        log.setLevel(logging.CRITICAL)
+    try:
+        _run_points(client, todo, checkpoint_seconds, progress, None, failed)
+    except SchedulerLost:
+        raise CampaignError(
+            f"lost the connection to the Dask scheduler at {scheduler}: finished points are kept and unfinished "
+            "ones resume from their checkpoints; run the same command again"
+        ) from None
+    finally:
+        client.close()
+
+
+def _run_on_local_clusters(
+    n_workers: int, todo: list[tuple[RunConfig, Path]],
+    checkpoint_seconds: float, progress: bool, cores: int, failed: list[str],
+) -> None:
+    """Run ``todo`` on a local cluster of ``n_workers`` one-thread processes sharing ``cores``; a cluster that has
+    had no worker for NO_WORKERS_GRACE_SECONDS is replaced by a new one (MAX_CLUSTER_REPLACEMENTS times at most)
+    and the unfinished points go on there from their checkpoints.
+
+    Why: a nanny normally restarts its killed worker, but races in distributed can leave it closed for good
+    (dask/distributed#7312, #6426, #8537); seen in this project's fault-injection test on a loaded CI machine,
+    where both nannies of a sweep were gone after eight worker kills."""
+    from dask.distributed import Client, LocalCluster
+
+    for replacement in range(MAX_CLUSTER_REPLACEMENTS + 1):
+        cluster = LocalCluster(
+            n_workers=n_workers, threads_per_worker=1, processes=True,
+            # the scheduler serves HTTP even without a dashboard; a free port (":0") keeps two sweeps on one
+            # machine from warning about port 8787
+            dashboard_address=":0", silence_logs=40,
+        )
+        client = Client(cluster)
+        try:
+            # the local workers share this machine's cores
+            _run_points(client, todo, checkpoint_seconds, progress, max(1, cores // n_workers), failed,
+                        NO_WORKERS_GRACE_SECONDS)
+            return
+        except WorkersLost:
+            if replacement == MAX_CLUSTER_REPLACEMENTS:
+                raise CampaignError(
+                    f"the local Dask cluster has had no worker for {NO_WORKERS_GRACE_SECONDS:.0f} s, "
+                    f"{MAX_CLUSTER_REPLACEMENTS + 1} clusters in a row (their workers were dropped and not "
+                    "replaced): finished points are kept and unfinished ones resume from their checkpoints; run "
+                    "the same command again"
+                ) from None
+        except SchedulerLost:
+            raise CampaignError(
+                "lost the connection to the Dask scheduler of the local cluster: finished points are kept and unfinished ones "
+                "resume from their checkpoints; run the same command again"
+            ) from None
+        finally:
+            client.close()
+            cluster.close()
+        todo = [(config, directory) for config, directory in todo
+                if job_state(directory)[0] not in ("done", "failed")]
+        print(f"the local Dask cluster has had no worker for {NO_WORKERS_GRACE_SECONDS:.0f} s: replaced by a new "
+              f"one ({replacement + 1} of at most {MAX_CLUSTER_REPLACEMENTS}); {len(todo)} unfinished points go on "
+              "from their checkpoints", file=sys.stderr)
 
 
 def _supersede(directory: Path) -> None:
@@ -247,9 +290,11 @@ def task_key(job_directory: Path) -> str:
     return f"jamrheo-point-{store}-{job_directory.name}"
 
 
-#: How long a sweep on its own local cluster waits with no worker left before it stops (seen: the scheduler drops
-#: workers that miss its heartbeat deadline, and nannies that do not shut down in time are not replaced).
-NO_WORKERS_GRACE_SECONDS = 120.0
+#: How long a sweep on its own local cluster waits with no worker left before it replaces the cluster (a nanny
+#: restarts a killed worker in seconds; one that has not come back in a minute is gone for good).
+NO_WORKERS_GRACE_SECONDS = 60.0
+#: How often a sweep replaces a local cluster that lost every worker before it stops and asks for a rerun.
+MAX_CLUSTER_REPLACEMENTS = 3
 #: How often the sweep looks at the cluster while no point finishes.
 CLUSTER_POLL_SECONDS = 10.0
 
@@ -265,9 +310,10 @@ MAX_RESUBMITS = 3
 
 def _run_points(
     client: Any, todo: list[tuple[RunConfig, Path]], checkpoint_seconds: float, progress: bool, cores: int | None,
-    no_workers_grace: float | None = None,
-) -> list[str]:
-    """Submit every point and collect the outcomes; ``no_workers_grace`` (seconds; None: never) stops the sweep with
+    failed: list[str], no_workers_grace: float | None = None,
+) -> None:
+    """Submit every point and collect the outcomes, the failed points appended to ``failed`` as they come (so that
+    they are kept when the run stops early); ``no_workers_grace`` (seconds; None: never) stops it with
     ``WorkersLost`` once the cluster has had no worker for that long while points are still to run."""
     from dask.distributed import KilledWorker, wait
     from distributed.client import FutureCancelledError, FuturesCancelledError
@@ -285,7 +331,6 @@ def _run_points(
 
     for rank, (config, directory) in enumerate(todo):
         submit(config, directory, 0, len(todo) - rank)
-    failed = []
     done_cost = 0.0
     start = time.monotonic()
     pending = set(futures)
@@ -348,4 +393,3 @@ def _run_points(
                 f"running {running}, failed {len(failed)}, ETA {remaining / 60:.1f} min at the measured speed"
             )
             bar.update(1)
-    return failed

@@ -243,8 +243,8 @@ def _run_on_local_clusters(
                 ) from None
         except SchedulerLost:
             raise CampaignError(
-                "lost the connection to the Dask scheduler of the local cluster: finished points are kept and unfinished ones "
-                "resume from their checkpoints; run the same command again"
+                "lost the connection to the Dask scheduler of the local cluster: finished points are kept and "
+                "unfinished ones resume from their checkpoints; run the same command again"
             ) from None
         finally:
             client.close()

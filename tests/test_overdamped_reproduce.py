@@ -74,6 +74,11 @@ def test_shipped_overdamped_presets_are_what_the_issue_asks():
     assert two_d.options.analysis_options().phi_j == OT_PHI_J
     below = [phi for phi in two_d.campaign.phi if phi < OT_PHI_J]
     assert len(below) >= 4 and len(two_d.campaign.phi) - len(below) >= 4
+    # xi for both laws and both dynamics: overdamped Hertz has a preset of its own, on the overlap time step
+    hertz = load_preset("overdamped-3d-hertz").campaign
+    assert (hertz.models, hertz.dynamics, hertz.dim, hertz.dt_rule) == (["hertz"], "overdamped", 3, "overlap")
+    assert {config.dt_rule for config in hertz.state_points()} == {"overlap"}
+    assert min(hertz.phi) < 0.646 < max(hertz.phi)
 
 
 def test_2d_overdamped_reproduction_end_to_end(tmp_path):

@@ -51,7 +51,7 @@ def test_presets_ship_inside_the_package():
     folder = resources.files("jamrheo.reproduce") / "presets"
     assert {entry.name for entry in folder.iterdir() if entry.name.endswith(".toml")} >= {
         "demo.toml", "quick.toml", "paper.toml"}
-    assert preset_names() == ["demo", "ot2d", "overdamped-3d", "paper", "quick"]
+    assert preset_names() == ["demo", "ot2d", "overdamped-3d", "overdamped-3d-hertz", "paper", "quick"]
     for name in preset_names():
         preset = load_preset(name)
         assert preset.source == f"package: {name}.toml"
@@ -120,7 +120,8 @@ def _free_port():
 @pytest.mark.parametrize(
     "arguments,named",
     [
-        (["--preset", "nope"], "--preset: unknown preset 'nope'; allowed: demo, ot2d, overdamped-3d, paper, quick"),
+        (["--preset", "nope"],
+         "--preset: unknown preset 'nope'; allowed: demo, ot2d, overdamped-3d, overdamped-3d-hertz, paper, quick"),
         (["--preset", "demo", "--models", "linear,lj"], "--models: unknown model 'lj'; allowed: linear, hertz"),
         (["--preset", "demo", "--workers", "0"], "--workers: must be >= 1"),
         (["--preset", "demo", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--workers: give either"),

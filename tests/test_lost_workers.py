@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib
 import time
+from pathlib import Path
 
 import dask.distributed
 import pytest
@@ -59,3 +60,35 @@ def test_a_sweep_whose_clusters_keep_no_worker_stops_and_says_how_to_resume(tmp_
     assert time.monotonic() - started < 60
     assert made == [0, 0]
     assert not list((tmp_path / "workspace").glob("workspace/*/summary.json"))
+
+
+def test_a_failure_seen_before_a_replacement_is_reported_once_and_not_run_again(tmp_path, monkeypatch) -> None:
+    """The first point fails without a failure.json (as a KilledWorker would), then the worker running the second
+    one closes: the new cluster runs the second point only, and the first is one failure in the report."""
+    made = clusters_whose_first_ones_have_no_worker(monkeypatch, empty=0)
+    real_execute = sweep_module.execute_point
+    log = tmp_path / "calls.txt"  # Dask pickles the task function by value: its calls are counted on disk
+
+    def execute_point(job_dir, *arguments):
+        with log.open("a") as calls:
+            calls.write(job_dir + "\n")
+        count = len(log.read_text().splitlines())
+        if count == 1:
+            return {"status": "failed", "reason": "injected failure"}
+        if count == 2:  # the worker of the first cluster goes away before it runs the point: no answer comes
+            worker = dask.distributed.get_worker()
+            worker.loop.add_callback(worker.close)
+            time.sleep(5)
+            return {"status": "busy"}
+        return real_execute(job_dir, *arguments)
+
+    monkeypatch.setattr(sweep_module, "execute_point", execute_point)
+    path = tmp_path / "campaign.toml"
+    path.write_text(TWO_POINTS)
+    report = sweep(load_campaign(path), workers=1, progress=False)
+    calls = log.read_text().splitlines()
+    assert made == [1, 1]
+    assert len(calls) == 3 and calls[2] == calls[1] != calls[0]
+    assert report.done == 1 and len(report.failed) == 1 and "injected failure" in report.failed[0]
+    summaries = list((tmp_path / "workspace").glob("workspace/*/summary.json"))
+    assert [summary.parent for summary in summaries] == [Path(calls[1])]

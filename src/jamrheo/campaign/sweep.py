@@ -159,7 +159,7 @@ def sweep(
                 (directory / CHECKPOINT).unlink()
             todo.append((config, directory))
         todo.sort(key=lambda item: point_cost(item[0]), reverse=True)
-        failed: list[str] = []
+        failed: dict[Path, str] = {}  # a failed point's directory -> its line in the report
         if todo:
             # dask's logging config gives some distributed.* loggers levels of their own: quiet each of them
             distributed_logs = [logging.getLogger(name) for name in ("distributed", "distributed.client",
@@ -177,12 +177,12 @@ def sweep(
                     log.setLevel(level)
         results = write_results(campaign)
     done = sum(1 for status in point_statuses(campaign) if status.state == "done")
-    return SweepReport(len(todo), done, failed, skipped_failed, results, skipped_stale)
+    return SweepReport(len(todo), done, list(failed.values()), skipped_failed, results, skipped_stale)
 
 
 def _run_on_scheduler(
     scheduler: str, todo: list[tuple[RunConfig, Path]], checkpoint_seconds: float,
-    progress: bool, distributed_logs: list[logging.Logger], failed: list[str],
+    progress: bool, distributed_logs: list[logging.Logger], failed: dict[Path, str],
 ) -> None:
     """Run ``todo`` on an existing scheduler (its workers come and go at the cluster's will: no watch on them)."""
     from dask.distributed import Client
@@ -209,7 +209,7 @@ def _run_on_scheduler(
 
 def _run_on_local_clusters(
     n_workers: int, todo: list[tuple[RunConfig, Path]],
-    checkpoint_seconds: float, progress: bool, cores: int, failed: list[str],
+    checkpoint_seconds: float, progress: bool, cores: int, failed: dict[Path, str],
 ) -> None:
     """Run ``todo`` on a local cluster of ``n_workers`` one-thread processes sharing ``cores``; a cluster that has
     had no worker for NO_WORKERS_GRACE_SECONDS is replaced by a new one (MAX_CLUSTER_REPLACEMENTS times at most)
@@ -227,12 +227,15 @@ def _run_on_local_clusters(
             # machine from warning about port 8787
             dashboard_address=":0", silence_logs=40,
         )
-        client = Client(cluster)
         try:
-            # the local workers share this machine's cores
-            _run_points(client, todo, checkpoint_seconds, progress, max(1, cores // n_workers), failed,
-                        NO_WORKERS_GRACE_SECONDS)
-            return
+            client = Client(cluster)
+            try:
+                # the local workers share this machine's cores
+                _run_points(client, todo, checkpoint_seconds, progress, max(1, cores // n_workers), failed,
+                            NO_WORKERS_GRACE_SECONDS)
+                return
+            finally:
+                client.close()
         except WorkersLost:
             if replacement == MAX_CLUSTER_REPLACEMENTS:
                 raise CampaignError(
@@ -247,13 +250,44 @@ def _run_on_local_clusters(
                 "unfinished ones resume from their checkpoints; run the same command again"
             ) from None
         finally:
-            client.close()
-            cluster.close()
-        todo = [(config, directory) for config, directory in todo
-                if job_state(directory)[0] not in ("done", "failed")]
+            _close_quietly(cluster)
+        todo = _unfinished(todo, failed)
+        if not todo:
+            return
         print(f"the local Dask cluster has had no worker for {NO_WORKERS_GRACE_SECONDS:.0f} s: replaced by a new "
               f"one ({replacement + 1} of at most {MAX_CLUSTER_REPLACEMENTS}); {len(todo)} unfinished points go on "
               "from their checkpoints", file=sys.stderr)
+
+
+def _unfinished(todo: list[tuple[RunConfig, Path]], failed: dict[Path, str]) -> list[tuple[RunConfig, Path]]:
+    """The points of ``todo`` still to run after a cluster was lost. A point failed on disk whose outcome never
+    reached the sweep (its worker died after writing failure.json) is added to ``failed``; one already in
+    ``failed`` is not run again, though it may have left no failure.json (a KilledWorker, a failed write)."""
+    remaining = []
+    for config, directory in todo:
+        if directory in failed:
+            continue
+        state, detail = job_state(directory)
+        if state == "failed":
+            failed[directory] = f"{point_label(config)}: {detail}"
+        elif state != "done":
+            remaining.append((config, directory))
+    return remaining
+
+
+def _close_quietly(cluster: Any) -> None:
+    """Close a local cluster; one whose nannies are broken (the reason it is replaced) may fail to close cleanly,
+    which must not hide the sweep's own outcome."""
+    try:
+        cluster.close(timeout=30)
+    except Exception as error:
+        print(f"(the lost local Dask cluster did not close cleanly: {type(error).__name__}: {error})",
+              file=sys.stderr)
+
+
+def point_label(config: RunConfig) -> str:
+    """A point as the sweep's messages name it."""
+    return f"{config.model} phi={config.phi} rate={config.rate:g} seed={config.seed}"
 
 
 def _supersede(directory: Path) -> None:
@@ -310,11 +344,11 @@ MAX_RESUBMITS = 3
 
 def _run_points(
     client: Any, todo: list[tuple[RunConfig, Path]], checkpoint_seconds: float, progress: bool, cores: int | None,
-    failed: list[str], no_workers_grace: float | None = None,
+    failed: dict[Path, str], no_workers_grace: float | None = None,
 ) -> None:
-    """Submit every point and collect the outcomes, the failed points appended to ``failed`` as they come (so that
-    they are kept when the run stops early); ``no_workers_grace`` (seconds; None: never) stops it with
-    ``WorkersLost`` once the cluster has had no worker for that long while points are still to run."""
+    """Submit every point and collect the outcomes, the failed points added to ``failed`` (directory -> report
+    line) as they come, so that they are kept when the run stops early; ``no_workers_grace`` (seconds; None: never)
+    stops it with ``WorkersLost`` once the cluster has had no worker for that long while points are still to run."""
     from dask.distributed import KilledWorker, wait
     from distributed.client import FutureCancelledError, FuturesCancelledError
     from tqdm import tqdm
@@ -372,19 +406,17 @@ def _run_points(
                 outcome = {"status": "failed", "reason": "its task was cancelled"}
             except KilledWorker as error:  # its worker died too often: not a failure of the point itself
                 if attempt < MAX_RESUBMITS:
-                    print(f"resubmitted (its worker died; it resumes from its checkpoint): {config.model} "
-                          f"phi={config.phi} rate={config.rate:g} seed={config.seed}", file=sys.stderr)
+                    print(f"resubmitted (its worker died; it resumes from its checkpoint): {point_label(config)}",
+                          file=sys.stderr)
                     pending.add(submit(config, directory, attempt + 1, 0))
                     continue
                 outcome = {"status": "failed", "reason": f"KilledWorker {MAX_RESUBMITS + 1} times: {error}"}
             except Exception as error:  # the task itself died in another way
                 outcome = {"status": "failed", "reason": f"{type(error).__name__}: {error}"}
             if outcome["status"] == "busy":
-                print(f"skipped (another process is running it): {config.model} phi={config.phi} "
-                      f"rate={config.rate:g} seed={config.seed}", file=sys.stderr)
+                print(f"skipped (another process is running it): {point_label(config)}", file=sys.stderr)
             elif outcome["status"] != "done":
-                failed.append(f"{config.model} phi={config.phi} rate={config.rate:g} seed={config.seed}: "
-                              f"{outcome.get('reason', outcome['status'])}")
+                failed[directory] = f"{point_label(config)}: {outcome.get('reason', outcome['status'])}"
             done_cost += point_cost(config)
             elapsed = time.monotonic() - start
             remaining = (total_cost - done_cost) / (done_cost / elapsed) if done_cost > 0 else float("nan")

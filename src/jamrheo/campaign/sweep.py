@@ -269,23 +269,23 @@ def _unfinished(todo: list[tuple[RunConfig, Path]], failed: dict[Path, str]) -> 
             continue
         state, detail = job_state(directory)
         if state == "failed":
-            failed[directory] = f"{point_label(config)}: {detail}"
+            failed[directory] = f"{_point_label(config)}: {detail}"
         elif state != "done":
             remaining.append((config, directory))
     return remaining
 
 
 def _close_quietly(cluster: Any) -> None:
-    """Close a local cluster; one whose nannies are broken (the reason it is replaced) may fail to close cleanly,
-    which must not hide the sweep's own outcome."""
+    """Close a local cluster; one whose nannies are broken (the reason for a replacement) may fail to close
+    cleanly, which must hide neither the sweep's own outcome nor its next cluster."""
     try:
         cluster.close(timeout=30)
     except Exception as error:
-        print(f"(the lost local Dask cluster did not close cleanly: {type(error).__name__}: {error})",
+        print(f"(the local Dask cluster did not close cleanly: {type(error).__name__}: {error})",
               file=sys.stderr)
 
 
-def point_label(config: RunConfig) -> str:
+def _point_label(config: RunConfig) -> str:
     """A point as the sweep's messages name it."""
     return f"{config.model} phi={config.phi} rate={config.rate:g} seed={config.seed}"
 
@@ -406,7 +406,7 @@ def _run_points(
                 outcome = {"status": "failed", "reason": "its task was cancelled"}
             except KilledWorker as error:  # its worker died too often: not a failure of the point itself
                 if attempt < MAX_RESUBMITS:
-                    print(f"resubmitted (its worker died; it resumes from its checkpoint): {point_label(config)}",
+                    print(f"resubmitted (its worker died; it resumes from its checkpoint): {_point_label(config)}",
                           file=sys.stderr)
                     pending.add(submit(config, directory, attempt + 1, 0))
                     continue
@@ -414,9 +414,9 @@ def _run_points(
             except Exception as error:  # the task itself died in another way
                 outcome = {"status": "failed", "reason": f"{type(error).__name__}: {error}"}
             if outcome["status"] == "busy":
-                print(f"skipped (another process is running it): {point_label(config)}", file=sys.stderr)
+                print(f"skipped (another process is running it): {_point_label(config)}", file=sys.stderr)
             elif outcome["status"] != "done":
-                failed[directory] = f"{point_label(config)}: {outcome.get('reason', outcome['status'])}"
+                failed[directory] = f"{_point_label(config)}: {outcome.get('reason', outcome['status'])}"
             done_cost += point_cost(config)
             elapsed = time.monotonic() - start
             remaining = (total_cost - done_cost) / (done_cost / elapsed) if done_cost > 0 else float("nan")

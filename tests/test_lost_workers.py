@@ -11,8 +11,10 @@ from pathlib import Path
 import dask.distributed
 import pytest
 
+from jamrheo import io
 from jamrheo.campaign import load_campaign, sweep
 from jamrheo.campaign.spec import CampaignError
+from jamrheo.campaign.store import FAILURE
 from tiny_campaigns import TWO_POINTS
 
 # the module, not the function of the same name that jamrheo.campaign exports
@@ -63,8 +65,9 @@ def test_a_sweep_whose_clusters_keep_no_worker_stops_and_says_how_to_resume(tmp_
 
 
 def test_a_failure_seen_before_a_replacement_is_reported_once_and_not_run_again(tmp_path, monkeypatch) -> None:
-    """The first point fails without a failure.json (as a KilledWorker would), then the worker running the second
-    one closes: the new cluster runs the second point only, and the first is one failure in the report."""
+    """The first point fails (its failure.json written, as execute_point does), then the worker running the second
+    one closes: the new cluster runs the second point only, and the first is one failure in the report, whether
+    its answer reached the sweep before the worker went (``failed``) or went with it (found on disk)."""
     made = clusters_whose_first_ones_have_no_worker(monkeypatch, empty=0)
     real_execute = sweep_module.execute_point
     log = tmp_path / "calls.txt"  # Dask pickles the task function by value: its calls are counted on disk
@@ -74,6 +77,7 @@ def test_a_failure_seen_before_a_replacement_is_reported_once_and_not_run_again(
             calls.write(job_dir + "\n")
         count = len(log.read_text().splitlines())
         if count == 1:
+            io.write_json(Path(job_dir) / FAILURE, {"reason": "injected failure"})
             return {"status": "failed", "reason": "injected failure"}
         if count == 2:  # the worker of the first cluster goes away before it runs the point: no answer comes
             worker = dask.distributed.get_worker()

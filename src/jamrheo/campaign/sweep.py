@@ -370,9 +370,19 @@ def _run_points(
     pending = set(futures)
     workers_seen = time.monotonic()
 
+    def watch_workers() -> None:
+        """Raise WorkersLost once the cluster has had no worker for ``no_workers_grace`` seconds."""
+        nonlocal workers_seen
+        if no_workers_grace is None:
+            return
+        if client.scheduler_info().get("workers"):
+            workers_seen = time.monotonic()
+        elif time.monotonic() - workers_seen > no_workers_grace:
+            raise WorkersLost
+
     def finished() -> Any:
         """The next finished future; meanwhile, the watch for a cluster that has lost all its workers."""
-        nonlocal pending, workers_seen
+        nonlocal pending
         while True:
             try:
                 done, pending = wait(pending, timeout=CLUSTER_POLL_SECONDS, return_when="FIRST_COMPLETED")
@@ -387,19 +397,21 @@ def _run_points(
                 first, *others = done
                 pending |= set(others)
                 return first
-            if no_workers_grace is None:
-                continue
-            if client.scheduler_info().get("workers"):
-                workers_seen = time.monotonic()
-            elif time.monotonic() - workers_seen > no_workers_grace:
-                raise WorkersLost
+            watch_workers()
 
     with tqdm(total=len(todo), unit="point", disable=not progress, desc="sweep") as bar:
         while pending:
             future = finished()
             config, directory, attempt = futures.pop(future)
             try:
-                outcome = future.result()
+                outcome = future.result(timeout=CLUSTER_POLL_SECONDS)
+            except TimeoutError:
+                # finished, but its result went with its worker before it was fetched: Dask computes it again
+                # (the point is done or resumes from its checkpoint), on a worker that may never come
+                futures[future] = (config, directory, attempt)
+                pending.add(future)
+                watch_workers()
+                continue
             except FutureCancelledError:
                 if client.status != "running":  # the scheduler is gone: every task is cancelled, none failed
                     raise SchedulerLost from None

@@ -1,19 +1,23 @@
 """Steps per second of jamrheo and LAMMPS on the same sheared system, side by side, on 1 and 2 cores.
 
-System: linear model (k = 100, zeta = 1), phi = 0.64, gamma = 1e-3, dt = 0.002, skin = 0.1, bidisperse
-d = 1 / 0.7, m = d**3. Both codes start from the same state (jamrheo's FIRE-relaxed packing pre-sheared
-at gamma = 1e-3), run the same number of steps, and are timed on the steps alone: jamrheo with 1 and K
-threads (``ShearSimulation(threads=...)``, ``kernels.threaded``), LAMMPS with 1 and K MPI ranks
-(``mpirun -np K lmp``, its "Loop time"), K = 2 by default. The runs alternate, ``--repeats`` times each, and
-the median of each is printed with the ratios at equal cores, so that a change of machine load hits all.
+System: linear model (k = 100, zeta = 1), phi = 0.64, gamma = 1e-3, dt = 0.002, bidisperse d = 1 / 0.7,
+m = d**3. Both codes start from the same state (jamrheo's FIRE-relaxed packing pre-sheared at gamma = 1e-3,
+skin 0.1), run the same number of steps, and are timed on the steps alone: jamrheo with 1 and K threads
+(``ShearSimulation(threads=...)``, ``kernels.threaded``), LAMMPS with 1 and K MPI ranks (``mpirun -np K lmp``,
+its "Loop time"), K = 2 by default. The Verlet skin trades pairs listed against rebuilds, and the two codes
+rebuild at different costs, so each code is timed at every skin of ``--skins`` (default 0.1 alone) and
+compared at its own best: the skin of its highest median. The runs alternate, ``--repeats`` times each, and
+the median of each is printed with the ratios at equal cores, so that a change of machine load hits all;
+``--skins`` with several values also prints every code's median at every skin.
 
 LAMMPS: pair_style granular (normal hooke 100 1, damping velocity, tangential linear_nohistory 0 0),
-fix deform yz erate 1e-3 remap v, fix nve, neighbor 0.1 bin, neigh_modify every 1 delay 0 check yes; its
+fix deform yz erate 1e-3 remap v, fix nve, neighbor SKIN bin, neigh_modify every 1 delay 0 check yes; its
 default domain decomposition over the ranks. Needs ``pip install 'lammps[mpi]'`` (``pip install '.[bench]'``:
 the ``lmp`` and ``mpirun`` it installs next to this interpreter); without it only jamrheo is timed.
 
     OMP_NUM_THREADS=1 python bench/bench_engine.py            # N = 1000, 8000, 64000; 1 and 2 cores
     OMP_NUM_THREADS=1 python bench/bench_engine.py --sizes 1000 --cores 1
+    OMP_NUM_THREADS=1 python bench/bench_engine.py --skins 0.03 0.05 0.1  # each code at its best skin
 """
 
 from __future__ import annotations
@@ -60,11 +64,16 @@ def time_jamrheo(simulation: ShearSimulation, steps: int) -> tuple[float, float]
     return steps / seconds, 2.0 * contacts / simulation.system.n
 
 
-def with_threads(simulation: ShearSimulation, threads: int) -> ShearSimulation:
-    """A copy of ``simulation``'s state that advances on ``threads`` threads."""
-    clone = copy.deepcopy(simulation)
-    clone.threads = threads
-    return clone
+def with_threads(simulation: ShearSimulation, threads: int, skin: float | None = None) -> ShearSimulation:
+    """A copy of ``simulation``'s state that advances on ``threads`` threads (with its neighbour list built anew
+    for ``skin`` when one is given: a list built for a smaller skin would miss pairs)."""
+    if skin is None or skin == simulation.skin:
+        clone = copy.deepcopy(simulation)
+        clone.threads = threads
+        return clone
+    return ShearSimulation(copy.deepcopy(simulation.system), simulation.model, simulation.shear_rate,
+                           simulation.dt, skin, velocities=simulation.peculiar_velocities.copy(),
+                           step=simulation.step, threads=threads)
 
 
 def write_lammps_data(path: Path, simulation: ShearSimulation) -> None:
@@ -122,14 +131,14 @@ def lammps_executables() -> tuple[str, str] | None:
     return (found[0], found[1]) if found[0] and found[1] else None
 
 
-def time_lammps(data: Path, steps: int, ranks: int, n: int) -> tuple[float, float] | None:
+def time_lammps(data: Path, steps: int, ranks: int, n: int, skin: float = SKIN) -> tuple[float, float] | None:
     """LAMMPS steps per second on ``ranks`` MPI ranks (its own loop timer) and its coordination number."""
     executables = lammps_executables()
     if executables is None:
         return None
     lmp, mpirun = executables
     script = data.with_name("in.bench")
-    script.write_text(LAMMPS_INPUT.format(data=data, skin=SKIN, dt=DT, rate=RATE, steps=steps))
+    script.write_text(LAMMPS_INPUT.format(data=data, skin=skin, dt=DT, rate=RATE, steps=steps))
     log = data.with_name(f"log.{ranks}")
     command = [mpirun, "-np", str(ranks), lmp, "-in", str(script), "-log", str(log), "-screen", "none", "-nocite"]
     subprocess.run(command, check=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
@@ -140,49 +149,76 @@ def time_lammps(data: Path, steps: int, ranks: int, n: int) -> tuple[float, floa
     return int(counted) / float(seconds), float(final_contacts[-1]) / n
 
 
+def best(medians: dict[float, float]) -> tuple[float, float]:
+    """(skin, median steps/s) of the fastest skin."""
+    skin = max(medians, key=lambda key: medians[key])
+    return skin, medians[skin]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 8000, 64000])
     parser.add_argument("--cores", type=int, nargs="+", default=[1, 2], help="thread / rank counts to time")
+    parser.add_argument("--skins", type=float, nargs="+", default=[SKIN], help="Verlet skins to time [d]")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=1)
     arguments = parser.parse_args()
-    print(f"linear, phi={PHI}, rate={RATE}, dt={DT}, skin={SKIN}; medians of {arguments.repeats} alternating runs; "
+    skins = sorted(set(arguments.skins))
+    if min(skins) <= 0.0:
+        parser.error(f"--skins: each skin must be > 0 (got {min(skins)})")
+    print(f"linear, phi={PHI}, rate={RATE}, dt={DT}, skins={skins}; medians of {arguments.repeats} alternating runs; "
           f"cores available: {len(os.sched_getaffinity(0))}")
-    print(f"{'N':>7} {'cores':>5} {'steps':>6} {'jamrheo st/s':>13} {'LAMMPS st/s':>12} {'ratio':>6} "
-          f"{'z jam':>6} {'z lmp':>6} {'jamrheo ns/(step*N)':>20} {'LAMMPS ns/(step*N)':>19}")
+    header = (f"{'N':>7} {'cores':>5} {'steps':>6} {'skin jam':>8} {'jamrheo st/s':>13} {'skin lmp':>8} "
+              f"{'LAMMPS st/s':>12} {'ratio':>6} {'z jam':>6} {'z lmp':>6} {'jamrheo ns/(step*N)':>20} "
+              f"{'LAMMPS ns/(step*N)':>19}")
+    rows = [header]
+    by_skin = [f"{'N':>7} {'cores':>5} {'skin':>6} {'jamrheo st/s':>13} {'LAMMPS st/s':>12}"]
     for n in arguments.sizes:
         pre_strain = 0.5 * min(1.0, 1000 / n) ** 0.5
         steps = max(200, int(2.0e7 / n))
         base = prepared_state(n, arguments.seed, pre_strain, threads=max(arguments.cores))
         for cores in arguments.cores:
             with_threads(base, cores).advance(10)  # compile the kernel of each thread count before timing
-        jamrheo: dict[int, list[float]] = {cores: [] for cores in arguments.cores}
-        lammps: dict[int, list[float]] = {cores: [] for cores in arguments.cores}
-        z_jam: dict[int, float] = {}
-        z_lmp: dict[int, float] = {}
+        runs = [(cores, skin) for cores in arguments.cores for skin in skins]
+        jamrheo: dict[tuple[int, float], list[float]] = {run: [] for run in runs}
+        lammps: dict[tuple[int, float], list[float]] = {run: [] for run in runs}
+        z_jam: dict[tuple[int, float], float] = {}
+        z_lmp: dict[tuple[int, float], float] = {}
         with tempfile.TemporaryDirectory() as scratch:
             data = Path(scratch) / "state.data"
             write_lammps_data(data, base)
             for _ in range(arguments.repeats):
-                for cores in arguments.cores:
-                    timed = time_lammps(data, steps, cores, n)
+                for cores, skin in runs:
+                    timed = time_lammps(data, steps, cores, n, skin)
                     if timed is not None:
-                        lammps[cores].append(timed[0])
-                        z_lmp[cores] = timed[1]
+                        lammps[cores, skin].append(timed[0])
+                        z_lmp[cores, skin] = timed[1]
                     # every run starts from the state LAMMPS starts from
-                    rate, z_jam[cores] = time_jamrheo(with_threads(base, cores), steps)
-                    jamrheo[cores].append(rate)
+                    rate, z_jam[cores, skin] = time_jamrheo(with_threads(base, cores, skin), steps)
+                    jamrheo[cores, skin].append(rate)
         for cores in arguments.cores:
-            ours = statistics.median(jamrheo[cores])
-            if lammps[cores]:
-                theirs = statistics.median(lammps[cores])
-                lammps_text = (f"{theirs:>12.0f} {ours / theirs:>6.2f} {z_jam[cores]:>6.2f} {z_lmp[cores]:>6.2f} "
+            ours_skin, ours = best({skin: statistics.median(jamrheo[cores, skin]) for skin in skins})
+            if all(lammps[cores, skin] for skin in skins):
+                theirs_skin, theirs = best({skin: statistics.median(lammps[cores, skin]) for skin in skins})
+                lammps_text = (f"{theirs_skin:>8.3g} {theirs:>12.0f} {ours / theirs:>6.2f} "
+                               f"{z_jam[cores, ours_skin]:>6.2f} {z_lmp[cores, theirs_skin]:>6.2f} "
                                f"{1e9 * cores / (ours * n):>20.1f} {1e9 * cores / (theirs * n):>19.1f}")
             else:
-                lammps_text = (f"{'n/a':>12} {'n/a':>6} {z_jam[cores]:>6.2f} {'n/a':>6} "
+                lammps_text = (f"{'n/a':>8} {'n/a':>12} {'n/a':>6} {z_jam[cores, ours_skin]:>6.2f} {'n/a':>6} "
                                f"{1e9 * cores / (ours * n):>20.1f} {'n/a':>19}")
-            print(f"{n:>7} {cores:>5} {steps:>6} {ours:>13.0f} {lammps_text}", flush=True)
+            row = f"{n:>7} {cores:>5} {steps:>6} {ours_skin:>8.3g} {ours:>13.0f} {lammps_text}"
+            rows.append(row)
+            print(row, flush=True)
+            for skin in skins:
+                timed_lammps = lammps[cores, skin]
+                theirs_text = f"{statistics.median(timed_lammps):>12.0f}" if timed_lammps else f"{'n/a':>12}"
+                by_skin.append(f"{n:>7} {cores:>5} {skin:>6.3g} {statistics.median(jamrheo[cores, skin]):>13.0f} "
+                               f"{theirs_text}")
+    print("\nEach code at its best skin:")
+    print("\n".join(rows))
+    if len(skins) > 1:
+        print("\nMedian steps/s at every skin:")
+        print("\n".join(by_skin))
 
 
 if __name__ == "__main__":

@@ -106,6 +106,13 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--out", type=Path, default=None,
                          help="write comparison.csv / .json / .png / .pdf here (default: print only)")
 
+    finite = commands.add_parser("finite-size", help="the same state points at several system sizes: each size against "
+                                                     "the largest (docs/analysis.md)")
+    finite.add_argument("sources", type=Path, nargs="+",
+                        help="campaign.toml files or results tables that differ in N (two or more)")
+    finite.add_argument("--out", type=Path, default=None,
+                        help="write finite_size.csv / .json / .png / .pdf here (default: print only)")
+
     window = commands.add_parser("window", help="a results table averaged over part of each production run, from "
                                                 "the stored time series (a transient or run-length check)")
     window.add_argument("campaign", type=Path, help="the campaign file")
@@ -276,6 +283,27 @@ def _compare(arguments: argparse.Namespace) -> int:
     return 0
 
 
+def _finite_size(arguments: argparse.Namespace) -> int:
+    from jamrheo.analysis.collapse import CollapseError
+    from jamrheo.analysis.finite_size import finite_size, format_finite_size, write_finite_size
+    from jamrheo.analysis.table import read_table
+    from jamrheo.campaign import CampaignError
+
+    if len(arguments.sources) < 2:
+        print("jamrheo: error: sources: give two or more campaigns or results tables (one per N)", file=sys.stderr)
+        return 2
+    try:
+        result = finite_size([read_table(_results_table(source)[0]) for source in arguments.sources])
+    except (CampaignError, CollapseError) as error:
+        print(f"jamrheo: error: {error}", file=sys.stderr)
+        return 2
+    print(format_finite_size(result))
+    if arguments.out is not None:
+        written = write_finite_size(result, arguments.out)
+        print("-> " + ", ".join(str(path) for path in written))
+    return 0
+
+
 def _analyze(arguments: argparse.Namespace, with_report: bool) -> int:
     from jamrheo.analysis.analyze import AnalysisOptions, analyze_table, format_table
     from jamrheo.analysis.collapse import CollapseError
@@ -376,6 +404,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _analyze(arguments, with_report=arguments.command == "report")
     if arguments.command == "compare":
         return _compare(arguments)
+    if arguments.command == "finite-size":
+        return _finite_size(arguments)
     if arguments.command == "window":
         return _window(arguments)
     if arguments.command == "reproduce":

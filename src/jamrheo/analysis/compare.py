@@ -116,7 +116,8 @@ class Comparison:
     only_b: list[tuple[str, str, int, float, float]] = field(default_factory=list)
 
 
-def _is_marked(row: dict[str, Any], observable: str) -> bool:
+def is_marked(row: dict[str, Any], observable: str) -> bool:
+    """Whether a row's ``observable`` carries a mark (unconverged, non-stationary, inconsistent seeds)."""
     marks = row.get(f"{observable}_marks")
     return isinstance(marks, str) and bool(marks.strip())
 
@@ -132,7 +133,8 @@ def _by_state(rows: Sequence[dict[str, Any]], label: str) -> dict[tuple[str, str
     return table
 
 
-def _verdict(observable: str, matched: list[PointComparison]) -> ObservableVerdict:
+def observable_verdict(observable: str, matched: list[PointComparison]) -> ObservableVerdict:
+    """χ², p-value, consistency and weighted mean ratio B/A of one observable over matched points (module docstring)."""
     from scipy import stats
 
     usable = [point for point in matched if not math.isnan(point.z)]
@@ -180,8 +182,8 @@ def compare_tables(rows_a: Sequence[dict[str, Any]], rows_b: Sequence[dict[str, 
             except (TypeError, ValueError):
                 raise CollapseError(f"{observable} at {key}: a value or error is not a number") from None
             points.append(PointComparison(key, observable, values[0], values[1], values[2], values[3],
-                                          _is_marked(row_a, observable) or _is_marked(row_b, observable)))
-    verdicts = [_verdict(observable, [point for point in points if point.observable == observable])
+                                          is_marked(row_a, observable) or is_marked(row_b, observable)))
+    verdicts = [observable_verdict(observable, [point for point in points if point.observable == observable])
                 for observable in observables]
     return Comparison(points, verdicts, sorted(set(table_a) - set(table_b)), sorted(set(table_b) - set(table_a)))
 

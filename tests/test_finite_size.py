@@ -1,0 +1,117 @@
+"""`jamrheo finite-size`: every system size against the largest, per model (analysis.finite_size)."""
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from jamrheo.analysis.collapse import CollapseError
+from jamrheo.analysis.compare import CONSISTENCY_P
+from jamrheo.analysis.finite_size import finite_size, format_finite_size, system_size
+from jamrheo.cli import main
+
+OBSERVABLES = ("shear_stress", "pressure_zz", "temperature")
+
+
+def table(rng, n, drift_sigmas=None, relative_error=0.03, phis=(0.636, 0.641, 0.651), rates=(1e-3, 1e-2)):
+    """One row per (model, phi, rate) at size ``n``: true values independent of N, measured with Gaussian noise at
+    the stated error; ``drift_sigmas`` {model: shift in errors} makes that model's values depend on N."""
+    rows = []
+    for model in ("linear", "hertz"):
+        shift = (drift_sigmas or {}).get(model, 0.0)
+        for phi in phis:
+            for rate in rates:
+                row = {"model": model, "phi": phi, "rate": rate, "n": n}
+                for k, name in enumerate(OBSERVABLES):
+                    truth = (k + 1) * (1.0 + phi + rate)
+                    error = relative_error * truth
+                    row[name] = truth + error * (rng.normal() + shift)
+                    row[f"{name}_err"] = error
+                    row[f"{name}_marks"] = ""
+                rows.append(row)
+    return rows
+
+
+def test_every_size_is_set_against_the_largest_with_the_ratio_and_z_of_independent_runs():
+    rows_small = [{"model": "linear", "phi": 0.64, "rate": 1e-3, "n": 500, "shear_stress": 0.9,
+                   "shear_stress_err": 0.03, "shear_stress_marks": "unconverged"}]
+    rows_large = [{"model": "linear", "phi": 0.64, "rate": 1e-3, "inputs.n": 8000, "shear_stress": 1.0,
+                   "shear_stress_err": 0.04, "shear_stress_marks": ""}]
+    result = finite_size([rows_small, rows_large], observables=("shear_stress",))
+    (pair,) = result.pairs
+    assert (pair.n, pair.n_ref) == (500, 8000)
+    point = pair.comparison
+    assert point.ratio == pytest.approx(0.9)
+    assert point.ratio_err == pytest.approx(0.9 * math.hypot(0.03 / 0.9, 0.04 / 1.0))
+    assert point.z == pytest.approx(-0.1 / 0.05)
+    assert point.marked
+    (verdict,) = result.verdicts
+    assert verdict.model == "linear" and verdict.verdict.points == 1
+    assert verdict.verdict.chi2 == pytest.approx(4.0)
+
+
+def test_sizes_that_agree_are_consistent_and_a_drift_is_found_in_its_own_model_only():
+    rng = np.random.default_rng(3)
+    result = finite_size([table(rng, 500), table(rng, 1000), table(rng, 8000)])
+    assert {(v.n, v.n_ref) for v in result.verdicts} == {(500, 8000), (1000, 8000)}
+    assert len(result.pairs) == 2 * 2 * 6 * 3  # sizes below the largest x models x points x observables
+    assert all(v.verdict.p_value > 1e-3 for v in result.verdicts)
+
+    rng = np.random.default_rng(4)
+    drifted = finite_size([table(rng, 1000, drift_sigmas={"hertz": 4.0}), table(rng, 8000)])
+    by_model = {(v.model, v.verdict.observable): v.verdict for v in drifted.verdicts}
+    for observable in OBSERVABLES:
+        hertz, linear = by_model["hertz", observable], by_model["linear", observable]
+        assert not hertz.consistent and hertz.p_value < CONSISTENCY_P
+        # the drift of 4 errors of one run is 4 / sqrt(2) combined errors: ratio 1 + 4 * 0.03
+        assert hertz.mean_ratio == pytest.approx(1.12, abs=0.04)
+        assert linear.consistent and linear.mean_ratio == pytest.approx(1.0, abs=0.04)
+    assert "NOT consistent" in format_finite_size(drifted)
+
+
+def test_points_held_at_one_size_are_listed_and_bad_tables_are_refused_by_name():
+    rng = np.random.default_rng(5)
+    extra = table(rng, 1000, phis=(0.7,))
+    result = finite_size([table(rng, 1000) + extra, table(rng, 8000)])
+    assert len(result.single_size) == len(extra)
+
+    with pytest.raises(CollapseError, match="two system sizes"):
+        finite_size([table(rng, 1000), table(rng, 1000, phis=(0.7,))])
+    with pytest.raises(CollapseError, match="a second row"):
+        finite_size([table(rng, 1000), table(rng, 1000)])
+    with pytest.raises(CollapseError, match="no system size"):
+        system_size({"model": "linear", "phi": 0.64, "rate": 1e-3})
+    no_temperature = [{key: value for key, value in row.items() if not key.startswith("temperature")}
+                      for row in table(rng, 8000)]
+    with pytest.raises(CollapseError, match="no temperature"):
+        finite_size([table(rng, 1000), no_temperature])
+
+
+def write_csv(path, rows):
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def test_the_command_writes_the_table_verdicts_and_figure_and_refuses_one_source(tmp_path, capsys):
+    rng = np.random.default_rng(6)
+    small, large = tmp_path / "n1000.csv", tmp_path / "n8000.csv"
+    write_csv(small, table(rng, 1000))
+    write_csv(large, table(rng, 8000))
+    out = tmp_path / "finite"
+    assert main(["finite-size", str(small), str(large), "--out", str(out)]) == 0
+    assert "N = 1000 against N = 8000" in capsys.readouterr().out
+    with open(out / "finite_size.csv", newline="") as handle:
+        written = list(csv.DictReader(handle))
+    assert len(written) == 2 * 6 * 3 and {row["n"] for row in written} == {"1000"}
+    verdicts = json.loads((out / "finite_size.json").read_text())["verdicts"]
+    assert {verdict["model"] for verdict in verdicts} == {"linear", "hertz"}
+    assert (out / "finite_size.png").stat().st_size > 0 and (out / "finite_size.pdf").stat().st_size > 0
+
+    assert main(["finite-size", str(small)]) == 2
+    assert "two or more" in capsys.readouterr().err
+    assert main(["finite-size", str(small), str(tmp_path / "missing.csv")]) == 2
+    assert "no such results table" in capsys.readouterr().err

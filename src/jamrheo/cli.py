@@ -109,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     finite = commands.add_parser("finite-size", help="the same state points at several system sizes: each size against "
                                                      "the largest (docs/analysis.md)")
     finite.add_argument("sources", type=Path, nargs="+",
-                        help="campaign.toml files or results tables that differ in N (two or more)")
+                        help="campaign.toml files or results tables that differ in N (one table may hold several)")
     finite.add_argument("--out", type=Path, default=None,
                         help="write finite_size.csv / .json / .png / .pdf here (default: print only)")
 
@@ -289,11 +289,9 @@ def _finite_size(arguments: argparse.Namespace) -> int:
     from jamrheo.analysis.table import read_table
     from jamrheo.campaign import CampaignError
 
-    if len(arguments.sources) < 2:
-        print("jamrheo: error: sources: give two or more campaigns or results tables (one per N)", file=sys.stderr)
-        return 2
     try:
-        result = finite_size([read_table(_results_table(source)[0]) for source in arguments.sources])
+        tables = [_results_table(source)[0] for source in arguments.sources]
+        result = finite_size([(str(table), read_table(table)) for table in tables])
     except (CampaignError, CollapseError) as error:
         print(f"jamrheo: error: {error}", file=sys.stderr)
         return 2

@@ -39,7 +39,11 @@ SHOWN_UNMATCHED = 6
 MATCH_DIGITS = 10
 
 
-def state_key(row: dict[str, Any]) -> tuple[str, str, int, float, float]:
+#: A state point as results tables are matched on: (model, dynamics, dimension, φ, γ).
+StateKey = tuple[str, str, int, float, float]
+
+
+def state_key(row: dict[str, Any]) -> StateKey:
     """(model, dynamics, dimension, φ, γ) of a results-table row, φ and γ rounded to MATCH_DIGITS digits.
     Raises CollapseError for a row without phi or rate, or with values that are not numbers."""
     dynamics = row.get("inputs.dynamics") or row.get("dynamics") or "inertial"
@@ -57,7 +61,7 @@ def state_key(row: dict[str, Any]) -> tuple[str, str, int, float, float]:
 class PointComparison:
     """One observable at one state point present in both tables (A, B: the two tables, in that order)."""
 
-    key: tuple[str, str, int, float, float]
+    key: StateKey
     observable: str
     value_a: float
     error_a: float
@@ -112,8 +116,8 @@ class Comparison:
 
     points: list[PointComparison]
     verdicts: list[ObservableVerdict]
-    only_a: list[tuple[str, str, int, float, float]] = field(default_factory=list)
-    only_b: list[tuple[str, str, int, float, float]] = field(default_factory=list)
+    only_a: list[StateKey] = field(default_factory=list)
+    only_b: list[StateKey] = field(default_factory=list)
 
 
 def is_marked(row: dict[str, Any], observable: str) -> bool:
@@ -122,8 +126,8 @@ def is_marked(row: dict[str, Any], observable: str) -> bool:
     return isinstance(marks, str) and bool(marks.strip())
 
 
-def _by_state(rows: Sequence[dict[str, Any]], label: str) -> dict[tuple[str, str, int, float, float], dict[str, Any]]:
-    table: dict[tuple[str, str, int, float, float], dict[str, Any]] = {}
+def _by_state(rows: Sequence[dict[str, Any]], label: str) -> dict[StateKey, dict[str, Any]]:
+    table: dict[StateKey, dict[str, Any]] = {}
     for row in rows:
         key = state_key(row)
         if key in table:

@@ -18,12 +18,14 @@ the ``lmp`` and ``mpirun`` it installs next to this interpreter); without it onl
     OMP_NUM_THREADS=1 python bench/bench_engine.py            # N = 1000, 8000, 64000; 1 and 2 cores
     OMP_NUM_THREADS=1 python bench/bench_engine.py --sizes 1000 --cores 1
     OMP_NUM_THREADS=1 python bench/bench_engine.py --skins 0.03 0.05 0.1  # each code at its best skin
+    OMP_NUM_THREADS=1 python bench/bench_engine.py --out timings.json && python bench/plot_cost.py timings.json
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import json
 import math
 import os
 import re
@@ -65,9 +67,9 @@ def time_jamrheo(simulation: ShearSimulation, steps: int) -> tuple[float, float]
 
 
 def with_threads(simulation: ShearSimulation, threads: int, skin: float | None = None) -> ShearSimulation:
-    """A copy of ``simulation``'s state that advances on ``threads`` threads (with its neighbour list built anew
-    for ``skin`` when one is given: a list built for a smaller skin would miss pairs)."""
-    if skin is None or skin == simulation.skin:
+    """A copy of ``simulation``'s state that advances on ``threads`` threads; with ``skin``, the copy's neighbour
+    list is built anew for that skin (as every skin's is, so that none starts with a list aged by the pre-shear)."""
+    if skin is None:
         clone = copy.deepcopy(simulation)
         clone.threads = threads
         return clone
@@ -132,7 +134,8 @@ def lammps_executables() -> tuple[str, str] | None:
 
 
 def time_lammps(data: Path, steps: int, ranks: int, n: int, skin: float = SKIN) -> tuple[float, float] | None:
-    """LAMMPS steps per second on ``ranks`` MPI ranks (its own loop timer) and its coordination number."""
+    """LAMMPS steps per second on ``ranks`` MPI ranks (its own loop timer) with Verlet skin ``skin`` [d], and its
+    coordination number."""
     executables = lammps_executables()
     if executables is None:
         return None
@@ -162,6 +165,8 @@ def main() -> None:
     parser.add_argument("--skins", type=float, nargs="+", default=[SKIN], help="Verlet skins to time [d]")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--out", type=Path, default=None,
+                        help="also write every timing to this JSON file (bench/plot_cost.py draws it)")
     arguments = parser.parse_args()
     skins = sorted(set(arguments.skins))
     if min(skins) <= 0.0:
@@ -173,6 +178,7 @@ def main() -> None:
               f"{'LAMMPS ns/(step*N)':>19}")
     rows = [header]
     by_skin = [f"{'N':>7} {'cores':>5} {'skin':>6} {'jamrheo st/s':>13} {'LAMMPS st/s':>12}"]
+    timings: list[dict[str, object]] = []
     for n in arguments.sizes:
         pre_strain = 0.5 * min(1.0, 1000 / n) ** 0.5
         steps = max(200, int(2.0e7 / n))
@@ -210,6 +216,11 @@ def main() -> None:
             rows.append(row)
             print(row, flush=True)
             for skin in skins:
+                timings.append({"n": n, "cores": cores, "skin": skin, "steps": steps,
+                                "jamrheo_steps_per_second": jamrheo[cores, skin],
+                                "lammps_steps_per_second": lammps[cores, skin],
+                                "jamrheo_coordination": z_jam[cores, skin],
+                                "lammps_coordination": z_lmp.get((cores, skin))})
                 timed_lammps = lammps[cores, skin]
                 theirs_text = f"{statistics.median(timed_lammps):>12.0f}" if timed_lammps else f"{'n/a':>12}"
                 by_skin.append(f"{n:>7} {cores:>5} {skin:>6.3g} {statistics.median(jamrheo[cores, skin]):>13.0f} "
@@ -219,6 +230,11 @@ def main() -> None:
     if len(skins) > 1:
         print("\nMedian steps/s at every skin:")
         print("\n".join(by_skin))
+    if arguments.out is not None:
+        record = {"system": {"model": "linear", "phi": PHI, "rate": RATE, "dt": DT}, "repeats": arguments.repeats,
+                  "cores_available": len(os.sched_getaffinity(0)), "timings": timings}
+        arguments.out.write_text(json.dumps(record, indent=1) + "\n")
+        print(f"-> {arguments.out}")
 
 
 if __name__ == "__main__":

@@ -225,7 +225,11 @@ def _run_on_local_clusters(
             n_workers=n_workers, threads_per_worker=1, processes=True,
             # the scheduler serves HTTP even without a dashboard; a free port (":0") keeps two sweeps on one
             # machine from warning about port 8787
-            dashboard_address=":0", silence_logs=40,
+            dashboard_address=":0",
+            # CRITICAL, not ERROR: on a slow machine a worker whose heartbeat is in flight when the cluster closes
+            # logs "Failed to communicate with scheduler during heartbeat" with a traceback (dask/distributed#7105),
+            # harmless but read as a crash; the sweep reports every point's outcome (and lost workers) itself
+            silence_logs=logging.CRITICAL,
         )
         try:
             client = Client(cluster)

@@ -1,4 +1,5 @@
-"""Synthetic flow curves from a known scaling function (for the collapse tests)."""
+"""Synthetic flow curves from a known scaling function (for the collapse tests), and noisy results tables (for the
+tests that match tables: compare, finite-size)."""
 
 import numpy as np
 
@@ -29,3 +30,26 @@ def synthetic_data(seed, relative_error=0.03, phi_j=PHI_J, a=A_TRUE, b=B_TRUE, n
             rows.append((phi, rate, exact * (1.0 + relative_error * rng.standard_normal()), exact * relative_error))
     phi, rate, value, error = map(np.array, zip(*rows, strict=True))
     return ScalingData(phi, rate, value, error, "shear_stress")
+
+
+RESULT_OBSERVABLES = ("shear_stress", "pressure_zz", "temperature")
+
+
+def noisy_results_rows(rng, phis, rates, relative_error=0.03, shift_sigmas=0.0, **columns):
+    """One results-table row per (model, phi, rate), models linear and hertz: observable k has the true value
+    (k + 1)(1 + phi + rate), measured with Gaussian noise at ``relative_error``, shifted by ``shift_sigmas``
+    errors (one number, or {model: shift}); ``columns`` are added to every row (e.g. ``n``)."""
+    rows = []
+    for model in ("linear", "hertz"):
+        shift = shift_sigmas.get(model, 0.0) if isinstance(shift_sigmas, dict) else shift_sigmas
+        for phi in phis:
+            for rate in rates:
+                row = {"model": model, "phi": phi, "rate": rate, **columns}
+                for k, name in enumerate(RESULT_OBSERVABLES):
+                    truth = (k + 1) * (1.0 + phi + rate)
+                    error = relative_error * truth
+                    row[name] = truth + error * (rng.normal() + shift)
+                    row[f"{name}_err"] = error
+                    row[f"{name}_marks"] = ""
+                rows.append(row)
+    return rows

@@ -12,26 +12,13 @@ from scipy import stats
 
 from jamrheo.analysis.collapse import CollapseError
 from jamrheo.analysis.compare import CONSISTENCY_P, compare_tables, state_key
-
-OBSERVABLES = ("shear_stress", "pressure_zz", "temperature")
+from synthetic import noisy_results_rows
 
 
 def table(rng, shift_sigmas=0.0, relative_error=0.03, phis=(0.62, 0.63, 0.641, 0.651, 0.66), rates=(1e-3, 1e-2)):
     """One row per (model, phi, rate): true values 1 + phi + rate, measured with Gaussian noise at the stated
     error, shifted by ``shift_sigmas`` errors."""
-    rows = []
-    for model in ("linear", "hertz"):
-        for phi in phis:
-            for rate in rates:
-                row = {"model": model, "phi": phi, "rate": rate}
-                for k, name in enumerate(OBSERVABLES):
-                    truth = (k + 1) * (1.0 + phi + rate)
-                    error = relative_error * truth
-                    row[name] = truth + error * (rng.normal() + shift_sigmas)
-                    row[f"{name}_err"] = error
-                    row[f"{name}_marks"] = ""
-                rows.append(row)
-    return rows
+    return noisy_results_rows(rng, phis, rates, relative_error, shift_sigmas)
 
 
 def test_independent_measurements_of_the_same_points_are_consistent_and_chi2_is_calibrated():

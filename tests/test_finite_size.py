@@ -11,27 +11,14 @@ from jamrheo.analysis.collapse import CollapseError
 from jamrheo.analysis.compare import CONSISTENCY_P
 from jamrheo.analysis.finite_size import finite_size, format_finite_size, system_size
 from jamrheo.cli import main
-
-OBSERVABLES = ("shear_stress", "pressure_zz", "temperature")
+from synthetic import RESULT_OBSERVABLES as OBSERVABLES
+from synthetic import noisy_results_rows
 
 
 def table(rng, n, drift_sigmas=None, relative_error=0.03, phis=(0.636, 0.641, 0.651), rates=(1e-3, 1e-2)):
     """One row per (model, phi, rate) at size ``n``: true values independent of N, measured with Gaussian noise at
     the stated error; ``drift_sigmas`` {model: shift in errors} makes that model's values depend on N."""
-    rows = []
-    for model in ("linear", "hertz"):
-        shift = (drift_sigmas or {}).get(model, 0.0)
-        for phi in phis:
-            for rate in rates:
-                row = {"model": model, "phi": phi, "rate": rate, "n": n}
-                for k, name in enumerate(OBSERVABLES):
-                    truth = (k + 1) * (1.0 + phi + rate)
-                    error = relative_error * truth
-                    row[name] = truth + error * (rng.normal() + shift)
-                    row[f"{name}_err"] = error
-                    row[f"{name}_marks"] = ""
-                rows.append(row)
-    return rows
+    return noisy_results_rows(rng, phis, rates, relative_error, drift_sigmas or 0.0, n=n)
 
 
 def test_every_size_is_set_against_the_largest_with_the_ratio_and_z_of_independent_runs():

@@ -192,6 +192,15 @@ def compare_tables(rows_a: Sequence[dict[str, Any]], rows_b: Sequence[dict[str, 
     return Comparison(points, verdicts, sorted(set(table_a) - set(table_b)), sorted(set(table_b) - set(table_a)))
 
 
+def verdict_text(verdict: ObservableVerdict) -> str:
+    """The verdict of one observable as a sentence: χ², p, consistency, weighted mean ratio, marks, left out."""
+    return (f"chi2 = {verdict.chi2:.2f} over {verdict.points} points, p = {verdict.p_value:.3g}"
+            f" -> {'consistent' if verdict.consistent else 'NOT consistent'} within the statistical errors; "
+            f"weighted mean ratio {verdict.mean_ratio:.4f} ± {verdict.mean_ratio_err:.4f} (scatter chi2/dof "
+            f"{verdict.ratio_scatter_chi2:.2f}); largest |z| {verdict.largest_z:.2f}; {verdict.marked} marked"
+            + (f"; {verdict.left_out} left out (no number)" if verdict.left_out else ""))
+
+
 def format_comparison(comparison: Comparison, labels: tuple[str, str] = ("A", "B")) -> str:
     """The comparison as text: one line per point and observable, then the verdict per observable."""
     a, b = labels
@@ -205,12 +214,7 @@ def format_comparison(comparison: Comparison, labels: tuple[str, str] = ("A", "B
             f"{point.ratio:>7.4f} ± {point.ratio_err:<6.4f} {point.z:>+6.2f}" + (" marked" if point.marked else ""))
     lines.append("")
     for verdict in comparison.verdicts:
-        lines.append(
-            f"{verdict.observable}: chi2 = {verdict.chi2:.2f} over {verdict.points} points, p = {verdict.p_value:.3g}"
-            f" -> {'consistent' if verdict.consistent else 'NOT consistent'} within the statistical errors; "
-            f"weighted mean ratio {verdict.mean_ratio:.4f} ± {verdict.mean_ratio_err:.4f} (scatter chi2/dof "
-            f"{verdict.ratio_scatter_chi2:.2f}); largest |z| {verdict.largest_z:.2f}; {verdict.marked} marked"
-            + (f"; {verdict.left_out} left out (no number)" if verdict.left_out else ""))
+        lines.append(f"{verdict.observable}: {verdict_text(verdict)}")
     for name, keys in ((f"only in {a}", comparison.only_a), (f"only in {b}", comparison.only_b)):
         if keys:
             shown = ", ".join(f"{key[0]} phi={key[3]:g} rate={key[4]:g}" for key in keys[:SHOWN_UNMATCHED])

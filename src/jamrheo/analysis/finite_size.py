@@ -37,11 +37,17 @@ from jamrheo.analysis.compare import (
     is_marked,
     observable_verdict,
     state_key,
+    verdict_text,
 )
 from jamrheo.analysis.table import OBSERVABLES
 
 #: (model, dynamics, dimension): the verdicts' grouping.
 System = tuple[str, str, int]
+
+
+def system_of(key: StateKey) -> System:
+    """The (model, dynamics, dimension) of a state point."""
+    return key[0], key[1], key[2]
 
 
 def system_size(row: dict[str, Any]) -> int:
@@ -72,7 +78,7 @@ class SizePair:
 
     @property
     def system(self) -> System:
-        return self.key[0], self.key[1], self.key[2]
+        return system_of(self.key)
 
     @property
     def observable(self) -> str:
@@ -144,8 +150,7 @@ def finite_size(tables: Sequence[Sequence[dict[str, Any]] | tuple[str, Sequence[
     points = _by_state_and_size(named)
     largest_of_system: dict[System, int] = defaultdict(int)
     for key, sizes in points.items():
-        system = (key[0], key[1], key[2])
-        largest_of_system[system] = max(largest_of_system[system], max(sizes))
+        largest_of_system[system_of(key)] = max(largest_of_system[system_of(key)], max(sizes))
     pairs = []
     below_largest = []
     for key in sorted(points):
@@ -153,8 +158,9 @@ def finite_size(tables: Sequence[Sequence[dict[str, Any]] | tuple[str, Sequence[
         if len(sizes) < 2:
             continue
         n_ref = max(sizes)
-        if n_ref < largest_of_system[key[0], key[1], key[2]]:
-            below_largest.append((key, n_ref, largest_of_system[key[0], key[1], key[2]]))
+        largest = largest_of_system[system_of(key)]
+        if n_ref < largest:
+            below_largest.append((key, n_ref, largest))
         for observable in observables:
             reference, reference_err = _value_and_error(sizes[n_ref], observable, key, n_ref)
             for n in sorted(size for size in sizes if size != n_ref):
@@ -196,15 +202,11 @@ def format_finite_size(result: FiniteSize) -> str:
         verdict = size_verdict.verdict
         heading = (f"{_system_text(size_verdict.system)} {verdict.observable}, N = {size_verdict.n} against "
                    f"N = {size_verdict.n_ref}: ")
-        left_out = f"; {verdict.left_out} left out (no number)" if verdict.left_out else ""
-        if not verdict.points:
-            lines.append(heading + "no point with numbers at both sizes" + left_out)
-            continue
-        lines.append(
-            heading + f"chi2 = {verdict.chi2:.2f} over {verdict.points} points, p = {verdict.p_value:.3g} -> "
-            f"{'consistent' if verdict.consistent else 'NOT consistent'} within the statistical errors; weighted "
-            f"mean ratio {verdict.mean_ratio:.4f} ± {verdict.mean_ratio_err:.4f}; largest |z| {verdict.largest_z:.2f}"
-            f"; {verdict.marked} marked" + left_out)
+        if verdict.points:
+            lines.append(heading + verdict_text(verdict))
+        else:
+            lines.append(heading + "no point with numbers at both sizes"
+                         + (f"; {verdict.left_out} left out (no number)" if verdict.left_out else ""))
     for key, n_ref, largest in result.below_largest:
         lines.append(f"{key[0]} phi={key[3]:g} rate={key[4]:g}: not held at N = {largest}, set against N = {n_ref}")
     if result.single_size:

@@ -109,6 +109,9 @@ def test_list_shows_every_preset_with_grid_cost_and_purpose():
     assert result.stdout.count("core-hours on this machine") == len(preset_names())
     for word in ("models", "phi", "rates", "seeds", "N = 500", "strain", "max strain"):
         assert word in result.stdout
+    overlap_presets = [name for name in preset_names() if load_preset(name).campaign.dt_rule == "overlap"]
+    assert "paper" in overlap_presets
+    assert result.stdout.count("time step  dt_rule overlap") == len(overlap_presets)
 
 
 def _free_port():

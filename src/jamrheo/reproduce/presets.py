@@ -307,6 +307,9 @@ def describe_preset(preset: Preset, workers: int = DEFAULT_WORKERS) -> str:
     if getattr(campaign, "target_error", None) is not None:
         lines.append(f"  max strain {_schedule_text(getattr(campaign, 'max_strain', None))}  (production extended "
                      f"until the relative error of S, P_zz, T <= {campaign.target_error:g})")
+    if campaign.dt_rule == "overlap":
+        lines.append("  time step  dt_rule overlap: each point's production step from its transient's overlaps "
+                     "(1/4-4x the default); the cost counts the default step")
     static = (f"static packings: {len(preset.static_phi)} phi x {len(preset.options.static_seeds)} seeds per model"
               if campaign.dynamics == "inertial" else "no static packings (a claim of the inertial paper)")
     dynamics = "" if campaign.dynamics == "inertial" and campaign.dim == 3 else f"; {campaign.dim}D {campaign.dynamics}"

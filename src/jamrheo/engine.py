@@ -132,7 +132,7 @@ def relax_overlaps(
 def neighbour_list(
     positions: FloatArray, diameters: FloatArray, box: FloatArray, shear_offset: float, skin: float,
     brute_force: bool = False,
-) -> tuple[NDArray[np.int64], NDArray[np.int32]]:
+) -> tuple[NDArray[np.int64], NDArray[np.uint32]]:
     """Half Verlet list (CSR ``start``, ``index``) of pairs closer than (d_i + d_j)/2 + skin."""
     builder = _neighbours.build_brute_force if brute_force else _neighbours.build_cell_list
     start, index, status = builder(positions, diameters, box, shear_offset, skin)
@@ -352,7 +352,7 @@ class ShearSimulation:
         self.forces[:] = arrays["forces"]
         self._displacement[:] = arrays["displacement"]
         self._start = np.ascontiguousarray(arrays["neighbour_start"], dtype=np.int64)
-        self._index = np.ascontiguousarray(arrays["neighbour_index"], dtype=np.int32)
+        self._index = np.ascontiguousarray(arrays["neighbour_index"], dtype=np.uint32)
         self.step = int(scalars["step"])
         self._strain_at_build = float(scalars["strain_at_build"])
         self.n_rebuilds = int(scalars["n_rebuilds"])

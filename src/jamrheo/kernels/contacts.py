@@ -31,16 +31,30 @@ import numpy as np
 from numba import njit, prange
 
 from jamrheo.kernels.geometry import minimum_image
+from jamrheo.kernels.specialise import recompile
 
 
 @njit(cache=True, inline="always")
-def _overlap_power(delta, exponent, exponent_code):
-    # exponent_code: 0 -> alpha = 1, 1 -> alpha = 1.5, 2 -> generic pow (slow path)
-    if exponent_code == 0:
-        return delta
-    if exponent_code == 1:
-        return delta * np.sqrt(delta)
+def overlap_power_linear(delta, exponent):
+    return delta
+
+
+@njit(cache=True, inline="always")
+def overlap_power_hertz(delta, exponent):
+    return delta * np.sqrt(delta)
+
+
+@njit(cache=True, inline="always")
+def overlap_power_any(delta, exponent):
     return delta**exponent
+
+
+# The pair law's delta**alpha and whether a sweep records observables, as ``sweep_pairs`` reads them: global names
+# that ``pair_sweeps`` rebinds for each compiled variant, so that neither is a branch in the loop. As run-time
+# arguments they cost the pair loop 17% at N = 1000 (bench/profile_engine.py before and after: 65-67 against
+# 54-56 us), the generic path's call to pow keeping the loop's values out of registers even where never taken.
+overlap_power = overlap_power_any
+RECORD_OBSERVABLES = True
 
 
 @njit(cache=True)
@@ -55,21 +69,20 @@ def sweep_pairs(
     neighbour_index,
     stiffness,
     exponent,
-    exponent_code,
     damping,
     dt,
     chunk_forces,
     chunk_first,
     chunk_observables,
-    want_observables,
 ):
     """The pair loop, by chunks of particles: chunk c sums the pairs (i, j > i) of the particles
     i in [chunk_first[c], chunk_first[c + 1]) into its own force array ``chunk_forces[c]`` (N, 3), which it
-    overwrites, and its own row ``chunk_observables[c]`` (``OBSERVABLE_COLUMNS``).
+    overwrites, and (when RECORD_OBSERVABLES) its own row ``chunk_observables[c]`` (``OBSERVABLE_COLUMNS``).
 
-    Written once for both engines: compiled as is, ``prange`` is ``range`` and one chunk whose force array is
-    the caller's is the serial kernel (``contact_forces``); ``kernels.threaded`` compiles the same source with
-    ``parallel=True``, one chunk per thread, and sums the chunks' arrays in a fixed order.
+    Written once for every variant (``pair_sweeps``): per contact law (``overlap_power``) and per whether
+    observables are recorded, and for both engines: compiled without ``parallel``, ``prange`` is ``range`` and one
+    chunk whose force array is the caller's is the serial kernel (``contact_forces``); ``kernels.threaded`` compiles
+    the same source with ``parallel=True``, one chunk per thread, and sums the chunks' arrays in a fixed order.
     """
     n = positions.shape[0]
     box_x, box_y, box_z = box[0], box[1], box[2]
@@ -130,7 +143,7 @@ def sweep_pairs(
                     continue
                 else:
                     weight = 0.5 + 0.5 * delta / half_window
-                elastic = stiffness * _overlap_power(delta, exponent, exponent_code) if delta > 0.0 else 0.0
+                elastic = stiffness * overlap_power(delta, exponent) if delta > 0.0 else 0.0
                 dashpot = damping * weight * normal_velocity
                 f = elastic - dashpot
                 fx = f * nx
@@ -142,7 +155,7 @@ def sweep_pairs(
                 forces[j, 0] -= fx
                 forces[j, 1] -= fy
                 forces[j, 2] -= fz
-                if want_observables:
+                if RECORD_OBSERVABLES:
                     v_xx += dx * fx
                     v_yy += dy * fy
                     v_zz += dz * fz
@@ -158,22 +171,65 @@ def sweep_pairs(
             forces[i, 0] += fxi
             forces[i, 1] += fyi
             forces[i, 2] += fzi
-        row = chunk_observables[chunk]
-        row[0] = v_xx
-        row[1] = v_yy
-        row[2] = v_zz
-        row[3] = v_xy
-        row[4] = v_xz
-        row[5] = v_yz
-        row[6] = energy
-        row[7] = dissipation
-        row[8] = n_contacts
-        row[9] = max_overlap
+        if RECORD_OBSERVABLES:
+            row = chunk_observables[chunk]
+            row[0] = v_xx
+            row[1] = v_yy
+            row[2] = v_zz
+            row[3] = v_xy
+            row[4] = v_xz
+            row[5] = v_yz
+            row[6] = energy
+            row[7] = dissipation
+            row[8] = n_contacts
+            row[9] = max_overlap
 
 
 # Columns of a chunk's observables row: virial xx yy zz xy xz yz, elastic energy, dissipation rate,
 # contacts, largest overlap.
 OBSERVABLE_COLUMNS = 10
+
+# ``ContactModel.exponent_code`` -> the overlap power of that law.
+_OVERLAP_POWERS = {0: overlap_power_linear, 1: overlap_power_hertz, 2: overlap_power_any}
+
+
+def pair_sweeps(parallel, suffix):
+    """The compiled variants of ``sweep_pairs`` keyed as ``select_sweep`` names them (``sweep_<code>_<what>``: the
+    exponent code 0, 1, 2 and ``forces`` or ``observed``), each under the cache name ``sweep_pairs_<key><suffix>``;
+    with ``parallel`` the threaded engine's."""
+    return {
+        f"sweep_{code}_{what}": recompile(sweep_pairs, f"sweep_pairs_{code}_{what}{suffix}", parallel=parallel,
+                                          overlap_power=power, RECORD_OBSERVABLES=what == "observed")
+        for code, power in _OVERLAP_POWERS.items()
+        for what in ("forces", "observed")
+    }
+
+
+def select_sweep(
+    exponent_code, want_observables, positions, velocities, diameters, box, shear_offset, shear_rate,
+    neighbour_start, neighbour_index, stiffness, exponent, damping, dt, chunk_forces, chunk_first, chunk_observables,
+):
+    """Run the ``sweep_pairs`` variant of this contact law and observables flag (compiled by ``recompile`` with the
+    names ``sweep_<code>_<what>`` bound to ``pair_sweeps``' kernels; this plain function is never called)."""
+    arguments = (positions, velocities, diameters, box, shear_offset, shear_rate, neighbour_start, neighbour_index,
+                 stiffness, exponent, damping, dt, chunk_forces, chunk_first, chunk_observables)
+    if exponent_code == 0:
+        if want_observables:
+            sweep_0_observed(*arguments)  # noqa: F821 (bound by recompile)
+        else:
+            sweep_0_forces(*arguments)  # noqa: F821
+    elif exponent_code == 1:
+        if want_observables:
+            sweep_1_observed(*arguments)  # noqa: F821
+        else:
+            sweep_1_forces(*arguments)  # noqa: F821
+    elif want_observables:
+        sweep_2_observed(*arguments)  # noqa: F821
+    else:
+        sweep_2_forces(*arguments)  # noqa: F821
+
+
+sweep_serial = recompile(select_sweep, "select_sweep_serial", **pair_sweeps(False, "_serial"))
 
 
 @njit(cache=True, inline="always")
@@ -214,7 +270,8 @@ def contact_forces(
     """Overwrite ``forces`` (N, 3) with the contact forces; return contact observables (one thread).
 
     ``velocities`` are peculiar velocities and ``dt`` the time step (for the dashpot switching
-    window). When ``want_observables`` is true, ``virial`` (3, 3) is
+    window). ``exponent_code`` is ``ContactModel.exponent_code`` (0: alpha = 1, 1: alpha = 3/2, 2: any alpha,
+    ``exponent``), which picks the compiled pair loop. When ``want_observables`` is true, ``virial`` (3, 3) is
     overwritten with sum_{i<j} r_ij,a F_ij,b (no 1/V) and the returned tuple
     ``(elastic_energy, dissipation_rate, n_contacts, max_overlap)`` is filled; otherwise those are zero
     and ``virial`` is untouched. ``chunk_forces`` is not used: it is the threaded kernel's scratch
@@ -226,9 +283,9 @@ def contact_forces(
     chunk_first[0] = 0
     chunk_first[1] = n
     observables = np.zeros((1, OBSERVABLE_COLUMNS))
-    sweep_pairs(
-        positions, velocities, diameters, box, shear_offset, shear_rate, neighbour_start, neighbour_index,
-        stiffness, exponent, exponent_code, damping, dt, forces[np.newaxis], chunk_first, observables,
-        want_observables,
+    sweep_serial(
+        exponent_code, want_observables, positions, velocities, diameters, box, shear_offset, shear_rate,
+        neighbour_start, neighbour_index, stiffness, exponent, damping, dt, forces[np.newaxis], chunk_first,
+        observables,
     )
     return unpack_observables(observables[0], virial, want_observables)

@@ -4,7 +4,8 @@ Lists are half lists in CSR form: the neighbours j > i of particle i are
 ``neighbour_index[neighbour_start[i]:neighbour_start[i + 1]]``. A pair is listed when its
 minimum-image distance is below ``(d_i + d_j)/2 + skin``. Only indices are stored, never image
 shifts: the force kernel recomputes the minimum image at every call, so wrapping a particle across
-the sheared boundary between rebuilds cannot corrupt the list.
+the sheared boundary between rebuilds cannot corrupt the list. The indices are unsigned (uint32): numba wraps
+every signed index for negative values, which the pair loop would pay at each listed pair.
 """
 
 import numpy as np
@@ -46,7 +47,7 @@ def build_brute_force(positions, diameters, box, shear_offset, skin):
     """O(N^2) reference list (also used when the box is narrower than three cells)."""
     n = positions.shape[0]
     start = np.zeros(n + 1, dtype=np.int64)
-    index = np.empty(max(16, 16 * n), dtype=np.int32)
+    index = np.empty(max(16, 16 * n), dtype=np.uint32)
     count = 0
     for i in range(n):
         for j in range(i + 1, n):
@@ -95,7 +96,7 @@ def build_cell_list(positions, diameters, box, shear_offset, skin):
     for i in range(n):
         for a in range(3):
             if not np.isfinite(positions[i, a]):
-                return np.zeros(n + 1, dtype=np.int64), np.empty(0, dtype=np.int32), STATUS_LIST_OVERFLOW
+                return np.zeros(n + 1, dtype=np.int64), np.empty(0, dtype=np.uint32), STATUS_LIST_OVERFLOW
 
     n_cells = ncx * ncy * ncz
     cell_of = np.empty(n, dtype=np.int64)
@@ -116,7 +117,7 @@ def build_cell_list(positions, diameters, box, shear_offset, skin):
         fill[c] += 1
 
     start = np.zeros(n + 1, dtype=np.int64)
-    index = np.empty(max(16, 16 * n), dtype=np.int32)
+    index = np.empty(max(16, 16 * n), dtype=np.uint32)
     count = 0
     for i in range(n):
         cx = _cell_coordinate(positions[i, 0], box[0], ncx)

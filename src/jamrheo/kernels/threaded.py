@@ -3,7 +3,8 @@
 Nothing here is a second copy of a kernel. The integrators (``sllod.advance``, ``overdamped.advance``) and the
 pair loop (``contacts.sweep_pairs``) are written once with ``prange`` marking their loops over particles or
 chunks; compiled as they stand ``prange`` is ``range`` (the one-thread engine, bit for bit the serial code),
-and this module compiles the very same Python functions a second time with ``parallel=True``:
+and this module compiles the very same Python functions a second time with ``parallel=True``
+(``kernels.specialise.recompile``):
 
 - per-particle loops (kick, drift, the kinetic sums) are split over the threads;
 - the pair loop runs one chunk of particles per thread, chunks cut where the half neighbour list has equal
@@ -17,26 +18,13 @@ that K; runs on different K differ in the last bits of the forces (the order of 
 trajectory does, and agree within statistical error (``tests/test_threads.py``).
 """
 
-import types
-
 import numpy as np
 from numba import njit, prange
 
 from jamrheo.kernels import contacts, overdamped, sllod
+from jamrheo.kernels.specialise import recompile
 
-
-def _parallel_compile(kernel, name, **rebound):
-    """``kernel``'s Python source compiled again with ``parallel=True`` under its own cache name, with the global
-    names in ``rebound`` (the kernels it calls) bound to other functions."""
-    source = kernel.py_func
-    namespace = {**source.__globals__, **rebound}
-    twin = types.FunctionType(source.__code__, namespace, name, source.__defaults__, source.__closure__)
-    twin.__qualname__ = name
-    twin.__doc__ = source.__doc__
-    return njit(cache=True, parallel=True)(twin)
-
-
-_sweep_pairs_threaded = _parallel_compile(contacts.sweep_pairs, "sweep_pairs_threaded")
+_sweep_threaded = recompile(contacts.select_sweep, "select_sweep_threaded", **contacts.pair_sweeps(True, "_threaded"))
 
 
 @njit(cache=True)
@@ -80,9 +68,9 @@ def contact_forces(
     n_chunks = chunk_forces.shape[0]
     first = balanced_chunks(neighbour_start, n_chunks)
     chunk_observables = np.zeros((n_chunks, contacts.OBSERVABLE_COLUMNS))
-    _sweep_pairs_threaded(
-        positions, velocities, diameters, box, shear_offset, shear_rate, neighbour_start, neighbour_index,
-        stiffness, exponent, exponent_code, damping, dt, chunk_forces, first, chunk_observables, want_observables,
+    _sweep_threaded(
+        exponent_code, want_observables, positions, velocities, diameters, box, shear_offset, shear_rate,
+        neighbour_start, neighbour_index, stiffness, exponent, damping, dt, chunk_forces, first, chunk_observables,
     )
     for i in prange(n):
         fx = fy = fz = 0.0
@@ -104,5 +92,6 @@ def contact_forces(
 # The integrators call the pair kernel by the global name ``pair_forces``; their twins call the threaded one.
 # (Not a function argument: numba's cache cannot save the index of a kernel typed on a dispatcher argument
 # once another process has written to it, "ReferenceError: underlying object has vanished", seen in a sweep.)
-sllod_advance = _parallel_compile(sllod.advance, "sllod_advance_threaded", pair_forces=contact_forces)
-overdamped_advance = _parallel_compile(overdamped.advance, "overdamped_advance_threaded", pair_forces=contact_forces)
+sllod_advance = recompile(sllod.advance, "sllod_advance_threaded", parallel=True, pair_forces=contact_forces)
+overdamped_advance = recompile(overdamped.advance, "overdamped_advance_threaded", parallel=True,
+                               pair_forces=contact_forces)

@@ -1,0 +1,23 @@
+"""A kernel's Python source compiled again under another name, with some of its global names bound to other objects.
+
+How the engine gets its variants without a second copy of any kernel: the threaded engine (``parallel=True``,
+``kernels.threaded``) and the pair loop per contact law and per whether it records observables
+(``kernels.contacts.pair_sweeps``). numba freezes a global's value when it compiles, so a rebound constant removes
+the branches on it and a rebound function is inlined in the call's place; the variant is cached under its own name.
+"""
+
+import types
+
+from numba import njit
+
+
+def recompile(kernel, name, *, parallel=False, **rebound):
+    """``kernel`` (a numba dispatcher or a plain function) compiled with ``cache=True`` (and ``parallel``) under the
+    cache name ``name``, its global names in ``rebound`` bound to the given objects. Each distinct binding needs its
+    own ``name``: numba's cache knows a function by its name and source, not by the values of its globals."""
+    source = getattr(kernel, "py_func", kernel)
+    namespace = {**source.__globals__, **rebound}
+    twin = types.FunctionType(source.__code__, namespace, name, source.__defaults__, source.__closure__)
+    twin.__qualname__ = name
+    twin.__doc__ = source.__doc__
+    return njit(cache=True, parallel=parallel)(twin)

@@ -51,8 +51,9 @@ def overlap_power_any(delta, exponent):
 
 # The pair law's delta**alpha and whether a sweep records observables, as ``sweep_pairs`` reads them: global names
 # that ``pair_sweeps`` rebinds for each compiled variant, so that neither is a branch in the loop. As run-time
-# arguments they cost the pair loop 17% at N = 1000 (bench/profile_engine.py before and after: 65-67 against
-# 54-56 us), the generic path's call to pow keeping the loop's values out of registers even where never taken.
+# arguments they made whole steps 1.2x (N = 1000) to 1.3x (N = 8000) slower (bench/profile_engine.py before and
+# after, with the uint32 neighbour indices): the generic path's call to pow kept the loop's values out of registers
+# even where it was never taken.
 overlap_power = overlap_power_any
 RECORD_OBSERVABLES = True
 

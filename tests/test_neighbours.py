@@ -1,11 +1,13 @@
 """Neighbour lists and forces under Lees–Edwards shift against the image-enumeration reference."""
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import reference
 from jamrheo import ContactModel, ShearSimulation, bidisperse_system, neighbour_list, relax_overlaps
+from jamrheo.kernels import contacts
 
 SKIN = 0.1
 
@@ -74,9 +76,9 @@ def test_list_stays_complete_and_forces_match_reference_during_shear():
     for _ in range(6):
         simulation.advance(int(rng.integers(50, 400)))
         offset = simulation.shear_offset
-        contacts = reference.pairs_within(system.positions, system.diameters, system.box, offset, 0.0)
+        touching = reference.pairs_within(system.positions, system.diameters, system.box, offset, 0.0)
         listed = set(listed_pairs(simulation._start, simulation._index))
-        assert contacts <= listed
+        assert touching <= listed
         expected = reference.contact_forces(
             system.positions, simulation.peculiar_velocities, system.diameters, system.box, offset,
             simulation.shear_rate, model.stiffness, model.exponent, model.damping,
@@ -85,3 +87,30 @@ def test_list_stays_complete_and_forces_match_reference_during_shear():
         # same formula, different summation order: rounding only
         np.testing.assert_allclose(computed, expected, rtol=0, atol=1e-11 * np.abs(expected).max())
     assert abs(simulation.shear_offset) > 0.0
+
+
+@pytest.mark.parametrize("exponent, stiffness", [(1.0, 100.0), (1.5, 1.0e4), (1.25, 1.0e3)])
+def test_every_compiled_pair_law_matches_reference(exponent, stiffness):
+    """The pair loop is compiled once per law (alpha = 1, 3/2, any: ``contacts.pair_sweeps``) and per whether it records
+    observables; each variant gives the reference forces, and recording observables does not change them."""
+    simulation, _ = dense_shear()
+    simulation.advance(300)
+    model = ContactModel(name="custom", exponent=exponent, stiffness=stiffness)
+    system = simulation.system
+    offset = simulation.shear_offset
+    expected = reference.contact_forces(
+        system.positions, simulation.peculiar_velocities, system.diameters, system.box, offset,
+        simulation.shear_rate, model.stiffness, model.exponent, model.damping,
+    )
+    computed = {}
+    for observed in (False, True):
+        forces, virial = np.zeros_like(system.positions), np.zeros((3, 3))
+        result = contacts.contact_forces(
+            system.positions, simulation.peculiar_velocities, system.diameters, system.box, offset,
+            simulation.shear_rate, simulation._start, simulation._index, model.stiffness, model.exponent,
+            model.exponent_code, model.damping, 0.0, forces, virial, observed,
+        )
+        computed[observed] = forces
+        np.testing.assert_allclose(forces, expected, rtol=0, atol=1e-11 * np.abs(expected).max())
+    np.testing.assert_array_equal(computed[False], computed[True])
+    assert result[2] > 0 and np.abs(virial).max() > 0.0  # the recording variant filled its observables

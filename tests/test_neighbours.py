@@ -7,7 +7,8 @@ from hypothesis import strategies as st
 
 import reference
 from jamrheo import ContactModel, ShearSimulation, bidisperse_system, neighbour_list, relax_overlaps
-from jamrheo.kernels import contacts
+from jamrheo.kernels import contacts, threaded
+from jamrheo.kernels.specialise import recompile
 
 SKIN = 0.1
 
@@ -91,8 +92,8 @@ def test_list_stays_complete_and_forces_match_reference_during_shear():
 
 @pytest.mark.parametrize("exponent, stiffness", [(1.0, 100.0), (1.5, 1.0e4), (1.25, 1.0e3)])
 def test_every_compiled_pair_law_matches_reference(exponent, stiffness):
-    """The pair loop is compiled once per law (alpha = 1, 3/2, any: ``contacts.pair_sweeps``) and per whether it records
-    observables; each variant gives the reference forces, and recording observables does not change them."""
+    """The pair loop is compiled once per law (alpha = 1, 3/2, any: ``contacts.compile_sweep_variants``) and per
+    whether it records observables; each variant gives the reference forces, and recording does not change them."""
     simulation, _ = dense_shear()
     simulation.advance(300)
     model = ContactModel(name="custom", exponent=exponent, stiffness=stiffness)
@@ -102,15 +103,36 @@ def test_every_compiled_pair_law_matches_reference(exponent, stiffness):
         system.positions, simulation.peculiar_velocities, system.diameters, system.box, offset,
         simulation.shear_rate, model.stiffness, model.exponent, model.damping,
     )
-    computed = {}
+    computed, results = {}, {}
     for observed in (False, True):
-        forces, virial = np.zeros_like(system.positions), np.zeros((3, 3))
-        result = contacts.contact_forces(
+        forces, virial = np.zeros_like(system.positions), np.full((3, 3), np.nan)
+        results[observed] = contacts.contact_forces(
             system.positions, simulation.peculiar_velocities, system.diameters, system.box, offset,
             simulation.shear_rate, simulation._start, simulation._index, model.stiffness, model.exponent,
             model.exponent_code, model.damping, 0.0, forces, virial, observed,
         )
         computed[observed] = forces
         np.testing.assert_allclose(forces, expected, rtol=0, atol=1e-11 * np.abs(expected).max())
+        if not observed:
+            assert np.isnan(virial).all() and results[False] == (0.0, 0.0, 0, 0.0)  # nothing recorded
     np.testing.assert_array_equal(computed[False], computed[True])
-    assert result[2] > 0 and np.abs(virial).max() > 0.0  # the recording variant filled its observables
+    assert results[True][2] > 0 and np.isfinite(virial).all() and np.abs(virial).max() > 0.0
+
+
+def test_each_sweep_variant_is_compiled_with_its_own_law_and_flag():
+    """Equal forces cannot show a variant that fell back to the generic law: check the bindings themselves."""
+    laws = {"0": contacts.overlap_power_linear, "1": contacts.overlap_power_hertz, "2": contacts.overlap_power_any}
+    for engine_sweep in (contacts._sweep_serial, threaded._sweep_threaded):
+        dispatched = engine_sweep.py_func.__globals__
+        names = [name for name in engine_sweep.py_func.__code__.co_names if name.startswith("sweep_")]
+        assert len(names) == 6
+        for name in names:
+            _, code, what = name.split("_")
+            variant_globals = dispatched[name].py_func.__globals__
+            assert variant_globals["overlap_power"] is laws[code]
+            assert variant_globals["RECORD_OBSERVABLES"] is (what == "observed")
+
+
+def test_recompile_refuses_a_binding_the_source_does_not_use():
+    with pytest.raises(ValueError, match="RECORD_OBSERVABLE"):
+        recompile(contacts.sweep_pairs, "never_compiled", RECORD_OBSERVABLE=False)

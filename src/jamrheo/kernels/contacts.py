@@ -50,15 +50,13 @@ def overlap_power_any(delta, exponent):
 
 
 # The pair law's delta**alpha and whether a sweep records observables, as ``sweep_pairs`` reads them: global names
-# that ``pair_sweeps`` rebinds for each compiled variant, so that neither is a branch in the loop. As run-time
-# arguments they made whole steps 1.2x (N = 1000) to 1.3x (N = 8000) slower (bench/profile_engine.py before and
-# after, with the uint32 neighbour indices): the generic path's call to pow kept the loop's values out of registers
-# even where it was never taken.
+# that ``compile_sweep_variants`` rebinds for each compiled variant, so that neither is a branch in the loop. With
+# both as run-time arguments (and signed neighbour indices; the two changes were measured together) whole steps
+# were 1.2x (N = 1000) to 1.3x (N = 8000) slower (bench/profile_engine.py on the code before and after).
 overlap_power = overlap_power_any
 RECORD_OBSERVABLES = True
 
 
-@njit(cache=True)
 def sweep_pairs(
     positions,
     velocities,
@@ -80,10 +78,11 @@ def sweep_pairs(
     i in [chunk_first[c], chunk_first[c + 1]) into its own force array ``chunk_forces[c]`` (N, 3), which it
     overwrites, and (when RECORD_OBSERVABLES) its own row ``chunk_observables[c]`` (``OBSERVABLE_COLUMNS``).
 
-    Written once for every variant (``pair_sweeps``): per contact law (``overlap_power``) and per whether
-    observables are recorded, and for both engines: compiled without ``parallel``, ``prange`` is ``range`` and one
-    chunk whose force array is the caller's is the serial kernel (``contact_forces``); ``kernels.threaded`` compiles
-    the same source with ``parallel=True``, one chunk per thread, and sums the chunks' arrays in a fixed order.
+    Source only, never called as it stands: ``compile_sweep_variants`` compiles it once per contact law
+    (``overlap_power``) and per whether observables are recorded, for both engines. Compiled without ``parallel``,
+    ``prange`` is ``range`` and one chunk whose force array is the caller's is the serial kernel
+    (``contact_forces``); ``kernels.threaded`` compiles it with ``parallel=True``, one chunk per thread, and sums
+    the chunks' arrays in a fixed order.
     """
     n = positions.shape[0]
     box_x, box_y, box_z = box[0], box[1], box[2]
@@ -194,10 +193,10 @@ OBSERVABLE_COLUMNS = 10
 _OVERLAP_POWERS = {0: overlap_power_linear, 1: overlap_power_hertz, 2: overlap_power_any}
 
 
-def pair_sweeps(parallel, suffix):
+def compile_sweep_variants(parallel, suffix):
     """The compiled variants of ``sweep_pairs`` keyed as ``select_sweep`` names them (``sweep_<code>_<what>``: the
-    exponent code 0, 1, 2 and ``forces`` or ``observed``), each under the cache name ``sweep_pairs_<key><suffix>``;
-    with ``parallel`` the threaded engine's."""
+    exponent code 0, 1, 2 and ``forces`` or ``observed``), each under the cache name
+    ``sweep_pairs_<code>_<what><suffix>``; with ``parallel`` the threaded engine's."""
     return {
         f"sweep_{code}_{what}": recompile(sweep_pairs, f"sweep_pairs_{code}_{what}{suffix}", parallel=parallel,
                                           overlap_power=power, RECORD_OBSERVABLES=what == "observed")
@@ -211,7 +210,7 @@ def select_sweep(
     neighbour_start, neighbour_index, stiffness, exponent, damping, dt, chunk_forces, chunk_first, chunk_observables,
 ):
     """Run the ``sweep_pairs`` variant of this contact law and observables flag (compiled by ``recompile`` with the
-    names ``sweep_<code>_<what>`` bound to ``pair_sweeps``' kernels; this plain function is never called)."""
+    names ``sweep_<code>_<what>`` bound to ``compile_sweep_variants``' kernels; this plain function is never called)."""
     arguments = (positions, velocities, diameters, box, shear_offset, shear_rate, neighbour_start, neighbour_index,
                  stiffness, exponent, damping, dt, chunk_forces, chunk_first, chunk_observables)
     if exponent_code == 0:
@@ -230,7 +229,7 @@ def select_sweep(
         sweep_2_forces(*arguments)  # noqa: F821
 
 
-sweep_serial = recompile(select_sweep, "select_sweep_serial", **pair_sweeps(False, "_serial"))
+_sweep_serial = recompile(select_sweep, "select_sweep_serial", **compile_sweep_variants(False, "_serial"))
 
 
 @njit(cache=True, inline="always")
@@ -284,7 +283,7 @@ def contact_forces(
     chunk_first[0] = 0
     chunk_first[1] = n
     observables = np.zeros((1, OBSERVABLE_COLUMNS))
-    sweep_serial(
+    _sweep_serial(
         exponent_code, want_observables, positions, velocities, diameters, box, shear_offset, shear_rate,
         neighbour_start, neighbour_index, stiffness, exponent, damping, dt, forces[np.newaxis], chunk_first,
         observables,

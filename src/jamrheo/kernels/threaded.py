@@ -24,7 +24,8 @@ from numba import njit, prange
 from jamrheo.kernels import contacts, overdamped, sllod
 from jamrheo.kernels.specialise import recompile
 
-_sweep_threaded = recompile(contacts.select_sweep, "select_sweep_threaded", **contacts.pair_sweeps(True, "_threaded"))
+_sweep_threaded = recompile(contacts.select_sweep, "select_sweep_threaded",
+                            **contacts.compile_sweep_variants(True, "_threaded"))
 
 
 @njit(cache=True)

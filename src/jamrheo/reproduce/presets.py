@@ -30,7 +30,13 @@ from typing import Annotated, Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from jamrheo.campaign import CampaignConfig, point_cost
-from jamrheo.config import PHI_MAX, RunConfig, format_validation_error
+from jamrheo.config import (
+    OVERLAP_RULE_MAX_GROWTH,
+    OVERLAP_RULE_MAX_SHRINK,
+    PHI_MAX,
+    RunConfig,
+    format_validation_error,
+)
 
 #: The contact laws a reproduction can run, in the paper's panel order: (a) linear, (b) Hertz.
 MODELS = ("linear", "hertz")
@@ -309,7 +315,8 @@ def describe_preset(preset: Preset, workers: int = DEFAULT_WORKERS) -> str:
                      f"until the relative error of S, P_zz, T <= {campaign.target_error:g})")
     if campaign.dt_rule == "overlap":
         lines.append("  time step  dt_rule overlap: each point's production step from its transient's overlaps "
-                     "(1/4-4x the default); the cost counts the default step")
+                     f"(1/{OVERLAP_RULE_MAX_SHRINK:g}-{OVERLAP_RULE_MAX_GROWTH:g}x the configured step); the cost "
+                     "counts the configured step")
     static = (f"static packings: {len(preset.static_phi)} phi x {len(preset.options.static_seeds)} seeds per model"
               if campaign.dynamics == "inertial" else "no static packings (a claim of the inertial paper)")
     dynamics = "" if campaign.dynamics == "inertial" and campaign.dim == 3 else f"; {campaign.dim}D {campaign.dynamics}"

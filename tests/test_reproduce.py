@@ -328,6 +328,37 @@ def test_paper_figures_have_panels_a_linear_b_hertz_in_png_and_pdf(tmp_path):
     assert figures[4].spec.guides[1][0] == 1.0  # Fig. 5 carries the gamma^1 line as well as gamma^2
 
 
+def test_sweep_wall_time_counts_stopped_sittings_and_says_what_it_cannot():
+    """A sitting killed from outside counts to its last heartbeat; one with no record makes the total a lower bound."""
+    from jamrheo.reproduce.pipeline import sweep_wall_time
+
+    sessions = [{"started": "2026-12-14T05:41:21+00:00"},
+                {"sweep_wall_seconds": 600.0, "stopped_early": True},
+                {"sweep_wall_seconds": 1200.0, "stopped_early": False}]
+    assert sweep_wall_time(sessions) == (
+        "20 min this session, 30 min in all (3 session(s); 1 stopped from outside, counted to their last record; "
+        "1 stopped before any record, not counted: the total is a lower bound)")
+    assert sweep_wall_time(sessions[2:]) == "20 min this session, 20 min in all (1 session(s))"
+
+
+def test_progress_heartbeat_records_the_elapsed_time_while_the_sweep_runs(monkeypatch):
+    """The progress thread calls the heartbeat every HEARTBEAT_SECONDS while the sweep runs."""
+    import threading
+
+    from jamrheo.reproduce import pipeline
+
+    monkeypatch.setattr(pipeline, "POLL_SECONDS", 0.01)
+    monkeypatch.setattr(pipeline, "HEARTBEAT_SECONDS", 0.0)
+    beats = threading.Event()
+    bar = pipeline._Progress([], 1, "test", enabled=False, heartbeat=beats.set)
+    bar.start()
+    try:
+        assert beats.wait(5.0)
+    finally:
+        bar.stop()
+        bar.close()
+
+
 # --- a tiny real reproduction ----------------------------------------------------------------------------------------
 
 def test_reproduce_end_to_end_then_resume_without_rerunning(tmp_path):

@@ -70,6 +70,9 @@ STATIC_CACHE = "static_pressure.json"
 SCHEDULER_TIMEOUT = 10.0
 #: seconds between two looks at the store by the progress bar
 POLL_SECONDS = 2.0
+#: seconds between two records of a sitting's elapsed time in ``reproduce.json``, so that a sitting stopped from
+#: outside (a killed process, the end of a shell session) still counts in the total wall time, to this resolution
+HEARTBEAT_SECONDS = 60.0
 
 
 @dataclass(frozen=True)
@@ -224,9 +227,11 @@ class _Progress:
     points (ratio of their ``wall_seconds`` to their estimate). Polls the store from a thread, so it works with a
     local cluster and a remote one alike."""
 
-    def __init__(self, points: list[tuple[RunConfig, Path]], workers: int, label: str, enabled: bool) -> None:
+    def __init__(self, points: list[tuple[RunConfig, Path]], workers: int, label: str, enabled: bool,
+                 heartbeat: Callable[[], None] | None = None) -> None:
         from tqdm import tqdm
 
+        self._heartbeat = heartbeat
         self._points = points
         self._workers = workers
         self._estimate = {directory: point_seconds(config)[1] for config, directory in points}
@@ -280,8 +285,12 @@ class _Progress:
             self._bar.update(len(self._done) - before)
 
     def _loop(self) -> None:
+        last_heartbeat = time.monotonic()
         while not self._stop.wait(POLL_SECONDS):
             self.refresh()
+            if self._heartbeat is not None and time.monotonic() - last_heartbeat >= HEARTBEAT_SECONDS:
+                self._heartbeat()
+                last_heartbeat = time.monotonic()
 
     def start(self) -> None:
         self._thread = threading.Thread(target=self._loop, name="jamrheo-reproduce-progress", daemon=True)
@@ -501,6 +510,24 @@ def _load_state(out_dir: Path) -> dict[str, Any]:
     return {"format": STATE_FORMAT, "sessions": []}
 
 
+def sweep_wall_time(sessions: list[dict[str, Any]]) -> str:
+    """The sweep wall time of the last sitting and of all of them, saying which sittings' times are incomplete.
+
+    A sitting stopped from outside keeps the elapsed time of its last heartbeat (``HEARTBEAT_SECONDS``), so its
+    share is low by up to that much; sittings from before the heartbeat existed, stopped that way, recorded nothing.
+    """
+    last = float(sessions[-1].get("sweep_wall_seconds", 0.0))
+    total = sum(float(entry.get("sweep_wall_seconds", 0.0)) for entry in sessions)
+    unrecorded = sum("sweep_wall_seconds" not in entry for entry in sessions)
+    stopped = sum(bool(entry.get("stopped_early")) for entry in sessions)
+    text = f"{_duration(last)} this session, {_duration(total)} in all ({len(sessions)} session(s)"
+    if stopped:
+        text += f"; {stopped} stopped from outside, counted to their last record"
+    if unrecorded:
+        text += f"; {unrecorded} stopped before any record, not counted: the total is a lower bound"
+    return text + ")"
+
+
 def run_reproduction(plan: ReproducePlan, progress: bool = True) -> ReproduceResult:
     """Write the campaign, sweep it, analyse, measure the static packings, judge the claims, draw and report."""
     started = time.monotonic()
@@ -523,7 +550,13 @@ def run_reproduction(plan: ReproducePlan, progress: bool = True) -> ReproduceRes
     with sweep_lock(campaign.root):  # the progress bar follows the jobs' directories: move legacy jobs first
         adopt_legacy_jobs(campaign)
     points = [(config, Path(job.path)) for config, job in campaign.jobs()]
-    bar = _Progress(points, plan.n_workers, f"reproduce {preset.name}", progress)
+
+    def record_elapsed() -> None:
+        session["sweep_wall_seconds"] = round(time.monotonic() - started, 1)
+        session["stopped_early"] = True  # until the sitting ends normally, below
+        io.write_json(out_dir / STATE_FILE, state)
+
+    bar = _Progress(points, plan.n_workers, f"reproduce {preset.name}", progress, heartbeat=record_elapsed)
     try:
         bar.start()
         try:
@@ -533,12 +566,11 @@ def run_reproduction(plan: ReproducePlan, progress: bool = True) -> ReproduceRes
         shutil.copyfile(report.results, out_dir / RESULTS_CSV)
         total = len(points)
         wall = time.monotonic() - started
-        previous = sum(float(entry.get("sweep_wall_seconds", 0.0)) for entry in state["sessions"][:-1])
         session.update({"points_run": report.ran, "points_done": report.done, "points_total": total,
-                        "failed_now": len(report.failed), "sweep_wall_seconds": round(wall, 1)})
+                        "failed_now": len(report.failed), "sweep_wall_seconds": round(wall, 1),
+                        "stopped_early": False})
         described = {"points done": f"{report.done} of {total}", "failed in this session": len(report.failed),
-                     "sweep wall time": f"{_duration(wall)} this session, {_duration(previous + wall)} in all "
-                                        f"({len(state['sessions'])} session(s))",
+                     "sweep wall time": sweep_wall_time(state["sessions"]),
                      "command": session["command"], "jamrheo": session["jamrheo"]}
         claims, report_path, analysis_error, computed, figures = analyze_and_report(
             out_dir, out_dir / RESULTS_CSV, preset, described, bar.stage)

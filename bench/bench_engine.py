@@ -46,12 +46,14 @@ DT = 0.002
 SKIN = 0.1
 
 
-def prepared_state(n: int, seed: int, pre_strain: float, threads: int = 1) -> ShearSimulation:
-    """The benchmark state: relaxed packing sheared by ``pre_strain`` (on ``threads`` threads), one thread."""
+def prepared_state(n: int, seed: int, pre_strain: float, threads: int = 1,
+                   sort_every: int | None = None) -> ShearSimulation:
+    """The benchmark state: relaxed packing sheared by ``pre_strain`` (on ``threads`` threads, with the engine's
+    storage order ``sort_every``, default automatic), one thread."""
     model = ContactModel.preset("linear")
     system = bidisperse_system(n, PHI, seed)
     relax_overlaps(system, model, DT, SKIN)
-    simulation = ShearSimulation(system, model, RATE, DT, SKIN, threads=threads)
+    simulation = ShearSimulation(system, model, RATE, DT, SKIN, threads=threads, sort_every=sort_every)
     simulation.advance(round(pre_strain / (RATE * DT)))
     simulation.threads = 1
     return simulation

@@ -20,6 +20,7 @@ from jamrheo.kernels import fire as _fire
 from jamrheo.kernels import geometry as _geometry
 from jamrheo.kernels import neighbours as _neighbours
 from jamrheo.kernels import overdamped as _overdamped
+from jamrheo.kernels import particle_order as _particle_order
 from jamrheo.kernels import samples as _samples
 from jamrheo.kernels import sllod as _sllod
 from jamrheo.kernels import threaded as _threaded
@@ -150,9 +151,30 @@ SAMPLE_COLUMNS = (
 DYNAMICS = ("inertial", "overdamped")
 
 
+#: steps between two re-orderings of the particles in memory (``ShearSimulation.sort_every``), when on
+SORT_EVERY_STEPS = 2000
+#: fewest particles for which the automatic ``sort_every`` orders them: below, the arrays fit the core's cache
+SORT_MIN_PARTICLES = 4000
+#: cell size [d] of the storage order's Z-curve: about one neighbour range
+SORT_CELL = 1.2
+
+
+def default_sort_every(n: int) -> int:
+    """The automatic ``ShearSimulation.sort_every`` for ``n`` particles: ``SORT_EVERY_STEPS`` from
+    ``SORT_MIN_PARTICLES`` on, else 0 (never)."""
+    return SORT_EVERY_STEPS if n >= SORT_MIN_PARTICLES else 0
+
+
 def max_threads() -> int:
     """The most threads numba may run here: NUMBA_NUM_THREADS (default: the machine's cores)."""
     return int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+
+
+def check_sort_every(sort_every: int) -> None:
+    """Refuse a negative ``sort_every`` (ValueError naming it and the allowed range)."""
+    if not (isinstance(sort_every, int | np.integer) and sort_every >= 0):
+        raise ValueError(f"sort_every: must be an integer >= 0 (steps between re-orderings; 0: never) "
+                         f"(got {sort_every!r})")
 
 
 def check_threads(threads: int) -> None:
@@ -183,6 +205,13 @@ class ShearSimulation:
         drag: ζ_b [force time / d] of the overdamped dynamics.
         threads: cores for this one simulation (``kernels.threaded``); 1 is the serial engine, bit for bit
             deterministic; K > 1 is deterministic for that K and agrees with 1 within statistical error.
+        sort_every: every this many steps (at global steps that are multiples of it) the engine re-orders the
+            particles in its memory along a Z-curve through cells (``kernels.particle_order``) and rebuilds the
+            neighbour list; 0 never; None (default) ``default_sort_every(N)``. Only the engine's storage changes:
+            every attribute here stays in the particles' own order. It changes the order of the force sums and
+            the list's rebuild times, so trajectories with other ``sort_every`` differ in the last bits, then as
+            any chaotic trajectory does; the results agree within statistical error. Deterministic for a given
+            value, whatever the steps per ``advance`` call.
     """
 
     system: ParticleSystem
@@ -195,6 +224,7 @@ class ShearSimulation:
     dynamics: str = "inertial"
     drag: float = 1.0
     threads: int = 1
+    sort_every: int | None = None
     forces: FloatArray = field(init=False)
     n_rebuilds: int = field(init=False, default=0)
 
@@ -205,6 +235,12 @@ class ShearSimulation:
             raise ValueError("model: overdamped dynamics has no pair dashpot; give a model with damping 0 "
                              f"(got {self.model.damping}); the drag is ζ_b = drag")
         check_threads(self.threads)
+        if self.sort_every is None:
+            self.sort_every = default_sort_every(self.system.n)
+        check_sort_every(self.sort_every)
+        # storage slot -> particle of the engine's memory order; None: the particles' own order. The neighbour
+        # list and the displacements are kept in storage order, everything public in the particles' order.
+        self._order: NDArray[np.int64] | None = None
         if self.velocities is None:
             self.velocities = np.zeros_like(self.system.positions)
         self._displacement = np.zeros_like(self.system.positions)
@@ -235,22 +271,49 @@ class ShearSimulation:
         lab[:, 1] += self.shear_rate * self.system.positions[:, 2]
         return lab
 
+    def _stored(self, array: NDArray) -> NDArray:
+        """A per-particle array in the engine's storage order (the array itself when that is the particles')."""
+        return array if self._order is None else array[self._order]
+
+    def _unstore(self, stored: NDArray, array: NDArray) -> None:
+        """Write ``stored`` (storage order) into ``array`` (the particles' order)."""
+        if self._order is None:
+            if stored is not array:
+                array[:] = stored
+        else:
+            array[self._order] = stored
+
     def _rebuild(self) -> None:
         self._start, self._index = neighbour_list(
-            self.system.positions, self.system.diameters, self.system.box, self.shear_offset, self.skin
+            self._stored(self.system.positions), self._stored(self.system.diameters), self.system.box,
+            self.shear_offset, self.skin,
         )
         self._displacement[:] = 0.0
         self._strain_at_build = self.strain
 
+    def _reorder(self) -> None:
+        """Store the particles along the Z-curve of their current positions and rebuild the list; nothing when
+        they are so stored already (the sort is stable), so a second call at the same state changes nothing."""
+        permutation = _particle_order.morton_order(self._stored(self.system.positions), self.system.box,
+                                                   SORT_CELL)
+        if np.array_equal(permutation, np.arange(self.system.n)):
+            return
+        self._order = permutation if self._order is None else self._order[permutation]
+        self._rebuild()
+        self.n_rebuilds += 1
+
     def _evaluate(
         self, forces: FloatArray, virial: FloatArray, switching_window: bool
     ) -> tuple[float, float, int, float]:
-        return _contacts.contact_forces(
-            self.system.positions, self.peculiar_velocities, self.system.diameters, self.system.box,
-            self.shear_offset, self.shear_rate, self._start, self._index, self.model.stiffness,
-            self.model.exponent, self.model.exponent_code, self.model.damping,
-            self.dt if switching_window else 0.0, forces, virial, True,
+        stored_forces = self._stored(forces)
+        result = _contacts.contact_forces(
+            self._stored(self.system.positions), self._stored(self.peculiar_velocities),
+            self._stored(self.system.diameters), self.system.box, self.shear_offset, self.shear_rate, self._start,
+            self._index, self.model.stiffness, self.model.exponent, self.model.exponent_code, self.model.damping,
+            self.dt if switching_window else 0.0, stored_forces, virial, True,
         )
+        self._unstore(stored_forces, forces)
+        return result
 
     def _compute_forces(self) -> None:
         self._evaluate(self.forces, np.zeros((3, 3)), switching_window=True)
@@ -275,6 +338,25 @@ class ShearSimulation:
         if n_steps < 0:
             raise ValueError(f"n_steps: must be >= 0 (got {n_steps})")
         check_threads(self.threads)
+        assert self.sort_every is not None  # set in __post_init__
+        check_sort_every(self.sort_every)
+        period = self.sort_every
+        pieces = []
+        remaining = n_steps
+        while remaining > 0:
+            piece = remaining
+            if period > 0:
+                if self.step % period == 0:
+                    self._reorder()
+                piece = min(remaining, period - self.step % period)
+            pieces.append(self._advance_compiled(piece, sample_every))
+            remaining -= piece
+        if len(pieces) == 1:
+            return pieces[0]
+        return np.concatenate(pieces) if pieces else np.zeros((0, _samples.N_COLUMNS))
+
+    def _advance_compiled(self, n_steps: int, sample_every: int) -> FloatArray:
+        """``advance`` of ``n_steps`` in one compiled call, in the engine's storage order."""
         capacity = 0
         if sample_every > 0:
             capacity = (self.step + n_steps) // sample_every - self.step // sample_every
@@ -288,20 +370,25 @@ class ShearSimulation:
             numba.set_num_threads(self.threads)
             sllod_advance, overdamped_advance = _threaded.sllod_advance, _threaded.overdamped_advance
             chunk_forces = np.empty((self.threads, system.n, 3))
+        positions, velocities = self._stored(system.positions), self._stored(self.peculiar_velocities)
+        forces, diameters = self._stored(self.forces), self._stored(system.diameters)
         if self.dynamics == "inertial":
             outcome = sllod_advance(
-                system.positions, self.peculiar_velocities, self.forces, system.masses, system.diameters,
-                system.box, self.shear_rate, self.dt, self.step, n_steps, every, samples, self._start,
-                self._index, self._displacement, self._strain_at_build, self.skin, model.stiffness, model.exponent,
+                positions, velocities, forces, self._stored(system.masses), diameters, system.box,
+                self.shear_rate, self.dt, self.step, n_steps, every, samples, self._start, self._index,
+                self._displacement, self._strain_at_build, self.skin, model.stiffness, model.exponent,
                 model.exponent_code, model.damping, system.volume, chunk_forces,
             )
         else:
             outcome = overdamped_advance(
-                system.positions, self.peculiar_velocities, self.forces, system.diameters, system.box,
-                self.shear_rate, self.dt, self.step, n_steps, every, samples, self._start, self._index,
-                self._displacement, self._strain_at_build, self.skin, model.stiffness, model.exponent,
-                model.exponent_code, self.drag, system.volume, chunk_forces,
+                positions, velocities, forces, diameters, system.box, self.shear_rate, self.dt, self.step,
+                n_steps, every, samples, self._start, self._index, self._displacement, self._strain_at_build,
+                self.skin, model.stiffness, model.exponent, model.exponent_code, self.drag, system.volume,
+                chunk_forces,
             )
+        self._unstore(positions, system.positions)
+        self._unstore(velocities, self.peculiar_velocities)
+        self._unstore(forces, self.forces)
         start, index, strain_at_build, rebuilds, n_samples, steps_done, status = outcome
         self._start, self._index, self._strain_at_build = start, index, float(strain_at_build)
         self.n_rebuilds += int(rebuilds)
@@ -334,12 +421,19 @@ class ShearSimulation:
         return self.dt
 
     def checkpoint_state(self) -> tuple[dict[str, NDArray], dict[str, float | int]]:
-        """Everything needed to continue bit for bit: arrays (copies) and scalars."""
+        """Everything needed to continue bit for bit: arrays (copies) and scalars.
+
+        Positions, velocities and forces are in the particles' order; the displacements and the neighbour list
+        in the engine's storage order, ``particle_order`` (storage slot -> particle; absent while the particles
+        are stored in their own order).
+        """
         arrays: dict[str, NDArray] = {
             "positions": self.system.positions.copy(), "velocities": self.peculiar_velocities.copy(),
             "forces": self.forces.copy(), "displacement": self._displacement.copy(),
             "neighbour_start": self._start.copy(), "neighbour_index": self._index.copy(),
         }
+        if self._order is not None:
+            arrays["particle_order"] = self._order.copy()
         scalars: dict[str, float | int] = {
             "step": self.step, "strain_at_build": self._strain_at_build, "n_rebuilds": self.n_rebuilds,
         }
@@ -353,6 +447,8 @@ class ShearSimulation:
         self._displacement[:] = arrays["displacement"]
         self._start = np.ascontiguousarray(arrays["neighbour_start"], dtype=np.int64)
         self._index = np.ascontiguousarray(arrays["neighbour_index"], dtype=np.uint32)
+        order = arrays.get("particle_order")
+        self._order = None if order is None else np.ascontiguousarray(order, dtype=np.int64)
         self.step = int(scalars["step"])
         self._strain_at_build = float(scalars["strain_at_build"])
         self.n_rebuilds = int(scalars["n_rebuilds"])

@@ -44,9 +44,11 @@ from jamrheo.time_step import OverlapTimeStep, exceeded_fraction, overlap_time_s
 CHUNK_PARTICLE_STEPS = 5_000_000
 CHECKPOINT_NAME = io.CHECKPOINT_FILE
 #: Format 3 keys a checkpoint by the run's resolved identity and records the physics version; format 2 (the
-#: unresolved parameters, physics version 1) is still read.
-CHECKPOINT_FORMAT = 3
-READABLE_CHECKPOINT_FORMATS = (2, 3)
+#: unresolved parameters, physics version 1) is still read. Format 4 may hold the engine's storage order
+#: (``particle_order``, to which its neighbour list refers): code that reads only 2 and 3 would misread it, so it
+#: refuses format 4; formats 2 and 3 have no such order (the particles' own).
+CHECKPOINT_FORMAT = 4
+READABLE_CHECKPOINT_FORMATS = (2, 3, 4)
 #: The transverse velocity correlation C(dy) (``kernels.velocity_correlation``) is accumulated this many times
 #: over a production run of ``strain`` (at the same interval through an extension), in blocks of
 #: CORRELATION_BLOCK measurements (a tenth of the production strain per block), pairs in a tube of half-width
@@ -507,6 +509,7 @@ def simulate_state_point(
         "n_samples": int(np.count_nonzero(production)),
         "neighbour_rebuilds": simulation.n_rebuilds,
         "threads": simulation.threads,
+        "sort_every": simulation.sort_every,
         "fire_iterations": state.relaxation.iterations,
         "fire_converged": state.relaxation.converged,
         "wall_seconds": state.wall_seconds,

@@ -1,14 +1,15 @@
 """Steps per second of jamrheo and LAMMPS on the same sheared system, side by side, on 1 and 2 cores.
 
-System: linear model (k = 100, zeta = 1), phi = 0.64, gamma = 1e-3, dt = 0.002, bidisperse d = 1 / 0.7,
-m = d**3. Both codes start from the same state (jamrheo's FIRE-relaxed packing pre-sheared at gamma = 1e-3,
-skin 0.1), run the same number of steps, and are timed on the steps alone: jamrheo with 1 and K threads
-(``ShearSimulation(threads=...)``, ``kernels.threaded``), LAMMPS with 1 and K MPI ranks (``mpirun -np K lmp``,
-its "Loop time"), K = 2 by default. The Verlet skin trades pairs listed against rebuilds, and the two codes
-rebuild at different costs, so each code is timed at every skin of ``--skins`` (default 0.1 alone) and
-compared at its own best: the skin of its highest median. The runs alternate, ``--repeats`` times each, and
-the median of each is printed with the ratios at equal cores, so that a change of machine load hits all;
-``--skins`` with several values also prints every code's median at every skin.
+System: linear model (k = 100, zeta = 1), phi = 0.64, gamma = 1e-3, dt = 0.002, bidisperse d = 1 / 0.7, m = d**3.
+Both codes start from the same state (jamrheo's FIRE-relaxed packing pre-sheared at gamma = 1e-3, skin 0.1), run
+the same number of steps, and are timed on the steps alone: jamrheo with 1 and K threads
+(``ShearSimulation(threads=...)``, ``kernels.threaded``; from N = 4000 on with its default storage order of the
+particles, ``sort_every``, each run timed from just after a re-ordering), LAMMPS with 1 and K MPI ranks
+(``mpirun -np K lmp``, its "Loop time"), K = 2 by default. The Verlet skin trades pairs listed against
+rebuilds, and the two codes rebuild at different costs, so each code is timed at every skin of ``--skins``
+(default 0.1 alone) and compared at its own best: the skin of its highest median. The runs alternate,
+``--repeats`` times each, and the median of each is printed with the ratios at equal cores, so that a change of
+machine load hits all; ``--skins`` with several values also prints every code's median at every skin.
 
 LAMMPS: pair_style granular (normal hooke 100 1, damping velocity, tangential linear_nohistory 0 0),
 fix deform yz erate 1e-3 remap v, fix nve, neighbor SKIN bin, neigh_modify every 1 delay 0 check yes; its
@@ -60,7 +61,10 @@ def prepared_state(n: int, seed: int, pre_strain: float, threads: int = 1,
 
 
 def time_jamrheo(simulation: ShearSimulation, steps: int) -> tuple[float, float]:
-    simulation.advance(10)  # compiled already; warm caches
+    # compiled already; warm the caches, and pass the engine's next re-ordering of the particles (from N = 4000
+    # on: ShearSimulation.sort_every), which a fresh copy of the state has not had: timed as a run is between two
+    period = simulation.sort_every or 0
+    simulation.advance(10 + ((-simulation.step) % period if period else 0))
     tic = time.perf_counter()
     simulation.advance(steps)
     seconds = time.perf_counter() - tic

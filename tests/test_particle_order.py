@@ -128,3 +128,18 @@ def test_sort_every_default_and_bad_values() -> None:
     for bad in (-1, 2.5):
         with pytest.raises(ValueError, match="sort_every: must be an integer >= 0"):
             ShearSimulation(system, model, 1e-3, 0.002, 0.1, sort_every=bad)  # type: ignore[arg-type]
+
+
+def test_a_damaged_saved_state_is_refused_before_anything_changes() -> None:
+    simulation = _sheared(sort_every=120)
+    simulation.advance(150)
+    arrays, scalars = simulation.checkpoint_state()
+    positions = simulation.system.positions.copy()
+    damaged = {**arrays, "neighbour_index": arrays["neighbour_index"].astype(np.int64) + simulation.system.n}
+    with pytest.raises(ValueError, match="neighbour list: not a list of 400 particles"):
+        simulation.restore_state(damaged, scalars)
+    with pytest.raises(ValueError, match="neighbour list"):
+        simulation.restore_state({**arrays, "neighbour_start": arrays["neighbour_start"][:-1]}, scalars)
+    with pytest.raises(ValueError, match="particle_order: not a permutation of 400"):
+        simulation.restore_state({**arrays, "particle_order": np.zeros(400, dtype=np.int64)}, scalars)
+    assert np.array_equal(simulation.system.positions, positions)

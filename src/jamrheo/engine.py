@@ -440,14 +440,24 @@ class ShearSimulation:
         return arrays, scalars
 
     def restore_state(self, arrays: dict[str, NDArray], scalars: dict[str, float | int]) -> None:
-        """Inverse of ``checkpoint_state``: continue exactly where that state was taken."""
+        """Inverse of ``checkpoint_state``: continue exactly where that state was taken (ValueError, and nothing
+        changed, for a neighbour list or storage order that does not fit this system)."""
+        n = self.system.n
+        start, index = np.asarray(arrays["neighbour_start"]), np.asarray(arrays["neighbour_index"])
+        # the kernels index with these unchecked: a damaged state must stop here, not read out of bounds
+        if (start.shape != (n + 1,) or start[0] != 0 or np.any(np.diff(start) < 0) or start[-1] != index.size
+                or (index.size and not 0 <= index.min() <= index.max() < n)):
+            raise ValueError(f"neighbour list: not a list of {n} particles (starts {start.shape}, "
+                             f"{index.size} indices)")
+        order = arrays.get("particle_order")
+        if order is not None and not np.array_equal(np.sort(order), np.arange(n)):
+            raise ValueError(f"particle_order: not a permutation of {n} particles")
         self.system.positions[:] = arrays["positions"]
         self.peculiar_velocities[:] = arrays["velocities"]
         self.forces[:] = arrays["forces"]
         self._displacement[:] = arrays["displacement"]
-        self._start = np.ascontiguousarray(arrays["neighbour_start"], dtype=np.int64)
-        self._index = np.ascontiguousarray(arrays["neighbour_index"], dtype=np.uint32)
-        order = arrays.get("particle_order")
+        self._start = np.ascontiguousarray(start, dtype=np.int64)
+        self._index = np.ascontiguousarray(index, dtype=np.uint32)
         self._order = None if order is None else np.ascontiguousarray(order, dtype=np.int64)
         self.step = int(scalars["step"])
         self._strain_at_build = float(scalars["strain_at_build"])

@@ -2,6 +2,7 @@
 exponents, static packings and their cache, the paper's figures, and a tiny real reproduction that resumes."""
 
 import csv
+import itertools
 import json
 import math
 import socket
@@ -98,6 +99,20 @@ def test_print_campaign_is_a_campaign_file_that_sweep_accepts(tmp_path):
     assert campaign.config == expected
     assert "# quick:" in result.stdout  # the preset's comments travel with it
     assert campaign_toml(load_preset("demo")).startswith("# jamrheo reproduce preset 'demo'")
+
+
+def test_cost_per_particle_step_grows_with_n_as_measured():
+    """A particle-step of N = 8000 is charged SIZE_COST_FACTOR[8000] times one of N = 1000 (README "Speed")."""
+    from jamrheo.config import RunConfig
+    from jamrheo.reproduce.presets import POINT_OVERHEAD_SECONDS, SIZE_COST_FACTOR, point_seconds, size_cost_factor
+
+    assert size_cost_factor(500) == size_cost_factor(1000) == 1.0
+    assert size_cost_factor(8000) == SIZE_COST_FACTOR[8000] and size_cost_factor(10**6) == SIZE_COST_FACTOR[64000]
+    sizes = [1000, 2000, 4000, 8000, 16000, 64000]
+    assert all(size_cost_factor(a) < size_cost_factor(b) for a, b in itertools.pairwise(sizes))
+    small, large = (RunConfig(n=n, phi=0.64, rate=1e-2, strain=0.1, transient=0.0) for n in (1000, 8000))
+    per_particle_step = [(point_seconds(config)[0] - POINT_OVERHEAD_SECONDS) / config.n for config in (small, large)]
+    assert per_particle_step[1] / per_particle_step[0] == pytest.approx(SIZE_COST_FACTOR[8000])
 
 
 def test_list_shows_every_preset_with_grid_cost_and_purpose():

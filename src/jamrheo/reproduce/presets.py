@@ -27,6 +27,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from jamrheo.campaign import CampaignConfig, point_cost
@@ -52,6 +53,11 @@ PAPER_PHI_J = 0.646
 #: gamma = 1e-3 (--strain 0.1 --transient 0.1): 65-110 for both. The README's "Speed" table has 65 for
 #: a pre-sheared linear system alone on the machine. The cost per particle-step grows with N (README).
 NS_PER_PARTICLE_STEP: dict[str, float] = {"linear": 95.0, "hertz": 85.0}
+
+#: The cost per particle-step at N relative to N = 1000 (one thread: the arrays outgrow the core's caches), from
+#: README "Speed" (bench/bench_engine.py, 2026-12-17, the engine with its storage order, linear, one thread):
+#: 71.0, 109.7 and 120.4 ns at N = 1000, 8000 and 64000. Interpolated linearly in log N, constant outside.
+SIZE_COST_FACTOR: dict[int, float] = {1000: 1.0, 8000: 1.55, 64000: 1.70}
 
 #: Wall seconds of a point outside the integration: placement, FIRE, files (measured as wall - engine time of
 #: the runs above: 1.0-1.6 s at N = 500-1000).
@@ -241,9 +247,17 @@ def point_particle_steps(config: RunConfig) -> tuple[float, float]:
     return float(fewest), float(point_cost(config))
 
 
+def size_cost_factor(n: int) -> float:
+    """``SIZE_COST_FACTOR`` at ``n`` particles: its table interpolated linearly in log N, constant outside."""
+    sizes = sorted(SIZE_COST_FACTOR)
+    factors = [SIZE_COST_FACTOR[size] for size in sizes]
+    return float(np.interp(np.log(n), np.log(sizes), factors))
+
+
 def point_seconds(config: RunConfig) -> tuple[float, float]:
-    """Estimated core-seconds of a point on this machine, (fewest, most), from ``NS_PER_PARTICLE_STEP``."""
-    speed = NS_PER_PARTICLE_STEP[config.model] * 1e-9
+    """Estimated core-seconds of a point on this machine, (fewest, most), from ``NS_PER_PARTICLE_STEP`` and
+    ``size_cost_factor``."""
+    speed = NS_PER_PARTICLE_STEP[config.model] * size_cost_factor(config.n) * 1e-9
     fewest, most = point_particle_steps(config)
     return POINT_OVERHEAD_SECONDS + fewest * speed, POINT_OVERHEAD_SECONDS + most * speed
 

@@ -39,18 +39,21 @@ def main() -> None:
     rebuild_interval = steps / max(1, simulation.n_rebuilds - rebuilds_before)
     system = simulation.system
     model = simulation.model
+    # the engine's list refers to its storage order of the particles (from N = 4000 on not theirs): profile in it
+    positions, velocities = simulation._stored(system.positions), simulation._stored(simulation.velocities)
+    diameters = simulation._stored(system.diameters)
     forces = np.zeros_like(system.positions)
     virial = np.zeros((3, 3))
 
     def pair_loop() -> None:
         contacts.contact_forces(
-            system.positions, simulation.velocities, system.diameters, system.box, simulation.shear_offset,
+            positions, velocities, diameters, system.box, simulation.shear_offset,
             simulation.shear_rate, simulation._start, simulation._index, model.stiffness, model.exponent,
             model.exponent_code, model.damping, DT, forces, virial, False,
         )
 
     def rebuild() -> None:
-        neighbours.build_cell_list(system.positions, system.diameters, system.box, simulation.shear_offset, SKIN)
+        neighbours.build_cell_list(positions, diameters, system.box, simulation.shear_offset, SKIN)
 
     pair_seconds = seconds_per_call(pair_loop, steps)
     rebuild_seconds = seconds_per_call(rebuild, max(20, steps // 50))

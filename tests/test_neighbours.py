@@ -62,7 +62,8 @@ def dense_shear(rate=0.05, n=150, phi=0.66, seed=3):
     rng = np.random.default_rng(seed)
     velocities = 0.05 * rng.standard_normal(system.positions.shape)
     velocities -= velocities.mean(axis=0)
-    return ShearSimulation(system, model, rate, dt=0.002, skin=SKIN, velocities=velocities), model
+    # these tests read the engine's list beside the public arrays: keep the particles' own storage order
+    return ShearSimulation(system, model, rate, dt=0.002, skin=SKIN, velocities=velocities, sort_every=0), model
 
 
 def test_list_stays_complete_and_forces_match_reference_during_shear():

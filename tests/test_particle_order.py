@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from jamrheo import ContactModel, ShearSimulation, bidisperse_system, relax_overlaps
-from jamrheo.engine import SORT_EVERY_STEPS, SORT_MIN_PARTICLES, default_sort_every, max_threads
+from jamrheo.engine import SORT_CELL, SORT_EVERY_STEPS, SORT_MIN_PARTICLES, default_sort_every, max_threads
 from jamrheo.kernels.particle_order import morton_order
 
 
@@ -44,9 +44,9 @@ def test_morton_order_sorts_along_the_z_curve_and_is_stable() -> None:
 
 def test_morton_order_clips_outside_the_box_and_handles_disks() -> None:
     box = np.array([1.0, 6.0, 6.0])
+    # y below the box: the first y cell; both last particles clip to the last cell (y, z), kept in their order
     positions = np.array([[0.0, -10.0, 0.0], [0.0, 2.9, 2.9], [0.0, 0.0, 0.0], [0.0, 10.0, 10.0]])
-    order = morton_order(positions, box, 1.2)
-    assert order[0] == 0 and set(order[-2:]) == {1, 3}
+    assert morton_order(positions, box, 1.2).tolist() == [0, 2, 1, 3]
 
 
 def _sheared(n: int = 400, sort_every: int = 0, dimension: int = 3, threads: int = 1) -> ShearSimulation:
@@ -79,6 +79,34 @@ def test_sorted_storage_follows_the_unsorted_trajectory_in_the_particles_order(d
     for key, value in expected.items():
         assert observed[key] == pytest.approx(value, rel=1e-7, abs=1e-12), key
     assert sorted_.n_rebuilds > plain.n_rebuilds  # each re-ordering rebuilds the list
+
+
+def test_each_reordering_stores_the_particles_along_the_curve_of_their_current_positions() -> None:
+    """Locality, which the trajectory tests cannot see (any permutation gives the same physics)."""
+    simulation = _sheared(sort_every=0)
+    box = simulation.system.box
+    orders = []
+    for _ in range(2):
+        simulation._reorder()
+        orders.append(simulation._order.copy())
+        stored = simulation._stored(simulation.system.positions)
+        assert np.array_equal(morton_order(stored, box, SORT_CELL), np.arange(simulation.system.n))
+        simulation.advance(400)  # the particles move on: the next re-ordering composes a new permutation
+    assert not np.array_equal(orders[0], orders[1])
+
+
+def test_overdamped_dynamics_on_sorted_storage_follows_the_unsorted_trajectory() -> None:
+    model = ContactModel.preset("linear", damping=0.0)
+    system = bidisperse_system(400, 0.66, 6)
+    relax_overlaps(system, model, 0.002, 0.1)
+    base = ShearSimulation(system, model, 1e-2, 0.002, 0.1, dynamics="overdamped", sort_every=0)
+    base.advance(200)
+    plain, sorted_ = copy.deepcopy(base), copy.deepcopy(base)
+    sorted_.sort_every = 100
+    samples_plain, samples_sorted = plain.advance(300, sample_every=20), sorted_.advance(300, sample_every=20)
+    assert sorted_._order is not None
+    np.testing.assert_allclose(sorted_.system.positions, plain.system.positions, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(samples_sorted, samples_plain, rtol=1e-7, atol=1e-12)
 
 
 def test_the_steps_per_call_do_not_change_a_sorted_trajectory() -> None:
@@ -122,6 +150,8 @@ def test_two_threads_on_sorted_storage_follow_one_thread() -> None:
 def test_sort_every_default_and_bad_values() -> None:
     assert default_sort_every(SORT_MIN_PARTICLES - 1) == 0
     assert default_sort_every(SORT_MIN_PARTICLES) == SORT_EVERY_STEPS
+    large = bidisperse_system(SORT_MIN_PARTICLES, 0.5, 1)
+    assert ShearSimulation(large, ContactModel.preset("linear"), 1e-3, 0.002, 0.1).sort_every == SORT_EVERY_STEPS
     system = bidisperse_system(200, 0.6, 1)
     model = ContactModel.preset("linear")
     assert ShearSimulation(system, model, 1e-3, 0.002, 0.1).sort_every == 0
@@ -143,3 +173,26 @@ def test_a_damaged_saved_state_is_refused_before_anything_changes() -> None:
     with pytest.raises(ValueError, match="particle_order: not a permutation of 400"):
         simulation.restore_state({**arrays, "particle_order": np.zeros(400, dtype=np.int64)}, scalars)
     assert np.array_equal(simulation.system.positions, positions)
+
+
+def test_a_run_with_sorted_storage_resumes_from_its_checkpoint_bit_for_bit(tmp_path, monkeypatch) -> None:
+    """The run layer (HDF5 checkpoint format 4 with the storage order), on a system small enough for a test:
+    the automatic storage order turned on from N = 1 on, re-ordered every 50 steps."""
+    import h5py
+
+    from jamrheo import RunConfig, engine, simulate_state_point
+    from jamrheo.run import CHECKPOINT_FORMAT, TIMING_FIELDS
+
+    monkeypatch.setattr(engine, "SORT_MIN_PARTICLES", 1)
+    monkeypatch.setattr(engine, "SORT_EVERY_STEPS", 50)
+    config = RunConfig(n=60, phi=0.62, rate=2e-2, strain=0.6, transient=0.1, seed=3)
+    reference = simulate_state_point(config, progress=False)
+    assert reference.summary["sort_every"] == 50
+    checkpoint = tmp_path / "checkpoint.h5"
+    simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+    with h5py.File(checkpoint, "r") as handle:
+        assert int(handle.attrs["format"]) == CHECKPOINT_FORMAT == 4 and "particle_order" in handle["state"]
+    resumed = simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=1e9)
+    physics = [{key: value for key, value in result.summary.items() if key not in TIMING_FIELDS}
+               for result in (resumed, reference)]
+    assert physics[0] == physics[1]

@@ -19,7 +19,11 @@ MODEL_PRESETS: dict[str, dict[str, float]] = {
 
 #: Version of the physics behind a trajectory. Two runs of equal ``RunConfig.identity()`` and equal physics version
 #: give the same trajectory bit for bit; bump it with any change that alters the trajectory of a resolved state
-#: point (a kernel, the integrator, the placement, FIRE, the sampling), and say why in CHANGELOG.md. Recorded in
+#: point (a kernel, the integrator, the placement, FIRE, the sampling), and say why in CHANGELOG.md. Not part of
+#: it: how the engine spreads the work (the thread count, the particles' storage order ``sort_every``), which
+#: reorders floating-point sums, so that runs differing only there agree within statistical error, not bit for
+#: bit, and a point resumed with another thread count or storage order continues another such trajectory
+#: (docs/campaigns.md, "Identity"). Recorded in
 #: every checkpoint and summary: a checkpoint of another version is refused, a result of another version is
 #: reported as stale and kept out of the results tables (docs/campaigns.md, "Identity").
 PHYSICS_VERSION = 1

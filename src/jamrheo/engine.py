@@ -329,7 +329,8 @@ class ShearSimulation:
         return forces
 
     def advance(self, n_steps: int, sample_every: int = 0) -> FloatArray:
-        """Advance ``n_steps`` in one compiled call; return the samples taken (rows of SAMPLE_COLUMNS).
+        """Advance ``n_steps`` in compiled calls (one, or one per stretch between two re-orderings of the
+        particles, ``sort_every``); return the samples taken (rows of SAMPLE_COLUMNS).
 
         A sample is taken after every step whose global index is a multiple of ``sample_every``
         (0: none). Stresses are per volume [force/d**2] (2D: per area [force/d]), energies total

@@ -23,6 +23,18 @@ CHECKPOINT_FILE = "checkpoint.h5"
 SUMMARY_FILE = "summary.json"
 
 
+def _read_umask() -> int:
+    """The process's umask. POSIX can read it only by setting it, so this is done once, at import: set from a
+    thread later (``reproduce``'s progress heartbeat writes files), the moment of umask 0 could give any file
+    another thread creates then the mode 0666."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
+
+
+_UMASK = _read_umask()
+
+
 @contextmanager
 def atomic_path(target: Path, replace: bool = True) -> Iterator[Path]:
     """Yield a temporary path next to ``target``; rename it onto ``target`` only if the block succeeds.
@@ -36,9 +48,7 @@ def atomic_path(target: Path, replace: bool = True) -> Iterator[Path]:
     handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     os.close(handle)
     temporary_path = Path(temporary)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(temporary_path, 0o666 & ~umask)  # mkstemp creates 0600; give the usual file mode
+    os.chmod(temporary_path, 0o666 & ~_UMASK)  # mkstemp creates 0600; give the usual file mode
     try:
         yield temporary_path
         _fsync(temporary_path)

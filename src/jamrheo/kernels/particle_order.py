@@ -29,9 +29,9 @@ def _spread_bits(value):
 def morton_order(positions, box, cell_size):
     """Indices (N,) int64 that sort the particles along a Z-order curve through cells of about ``cell_size`` [d].
 
-    ``positions`` (N, 3) lie in the box (N, 3) centred on the origin; a coordinate outside it is clipped to the
-    nearest cell. Particles in one cell keep their current relative order (a stable sort), so the order of an
-    already ordered system is the identity: ordering twice at the same state changes nothing.
+    ``positions`` (N, 3) lie in the box of lengths ``box`` (3,), centred on the origin; a coordinate outside it is
+    clipped to the nearest cell. Particles in one cell keep their current relative order (a stable sort), so the
+    order of an already ordered system is the identity: ordering twice at the same state changes nothing.
     """
     n = positions.shape[0]
     cells = np.empty(3, dtype=np.int64)

@@ -553,8 +553,11 @@ def run_reproduction(plan: ReproducePlan, progress: bool = True) -> ReproduceRes
 
     def record_elapsed() -> None:
         session["sweep_wall_seconds"] = round(time.monotonic() - started, 1)
-        session["stopped_early"] = True  # until the sitting ends normally, below
-        io.write_json(out_dir / STATE_FILE, state)
+        session["stopped_early"] = True  # until the sweep ends, below
+        try:
+            io.write_json(out_dir / STATE_FILE, state)
+        except OSError:  # a full disk, say: the sweep's own writes will say so; this record waits for the next beat
+            pass
 
     bar = _Progress(points, plan.n_workers, f"reproduce {preset.name}", progress, heartbeat=record_elapsed)
     try:
@@ -569,6 +572,7 @@ def run_reproduction(plan: ReproducePlan, progress: bool = True) -> ReproduceRes
         session.update({"points_run": report.ran, "points_done": report.done, "points_total": total,
                         "failed_now": len(report.failed), "sweep_wall_seconds": round(wall, 1),
                         "stopped_early": False})
+        io.write_json(out_dir / STATE_FILE, state)  # the sweep's time is final before the analysis starts
         described = {"points done": f"{report.done} of {total}", "failed in this session": len(report.failed),
                      "sweep wall time": sweep_wall_time(state["sessions"]),
                      "command": session["command"], "jamrheo": session["jamrheo"]}

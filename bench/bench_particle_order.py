@@ -14,18 +14,17 @@ steps (the engine's default, ``SORT_EVERY_STEPS``); its first re-ordering is ins
 from __future__ import annotations
 
 import argparse
-import copy
 import statistics
 import time
 
-from bench_engine import prepared_state
+from bench_engine import prepared_state, with_threads
 from jamrheo import ShearSimulation
 from jamrheo.engine import SORT_EVERY_STEPS
 
 
 def variant(base: ShearSimulation, sort_every: int, threads: int) -> ShearSimulation:
-    simulation = copy.deepcopy(base)
-    simulation.sort_every, simulation.threads = sort_every, threads
+    simulation = with_threads(base, threads)
+    simulation.sort_every = sort_every
     return simulation
 
 

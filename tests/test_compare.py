@@ -11,7 +11,7 @@ import pytest
 from scipy import stats
 
 from jamrheo.analysis.collapse import CollapseError
-from jamrheo.analysis.compare import CONSISTENCY_P, compare_tables, state_key
+from jamrheo.analysis.compare import CONSISTENCY_P, compare_tables, state_key, write_comparison
 from synthetic import noisy_results_rows
 
 
@@ -90,7 +90,7 @@ def test_the_command_prints_writes_and_refuses_in_one_line(tmp_path):
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "--labels" in bad.stderr
 
 
-def test_points_without_errors_or_numbers_are_flagged_not_dropped_silently():
+def test_points_without_errors_or_numbers_are_flagged_not_dropped_silently(tmp_path):
     rng = np.random.default_rng(6)
     rows_a, rows_b = table(rng), table(rng)
     rows_a[0]["shear_stress_err"] = rows_b[0]["shear_stress_err"] = 0.0  # a real difference with no error
@@ -103,6 +103,21 @@ def test_points_without_errors_or_numbers_are_flagged_not_dropped_silently():
     assert math.isinf(first.z) and second.z == 0.0 and math.isnan(third.z)
     verdict = comparison.verdicts[0]
     assert verdict.left_out == 1 and verdict.points == 19 and not verdict.consistent and math.isinf(verdict.chi2)
+    # the files hold no NaN or Infinity tokens (invalid JSON): null in comparison.json, empty cells in the CSV
+    write_comparison(comparison, tmp_path)
+
+    def refuse(token):
+        raise AssertionError(f"{token} in comparison.json")
+
+    saved = json.loads((tmp_path / "comparison.json").read_text(), parse_constant=refuse)
+    assert saved["verdicts"][0]["chi2"] is None and saved["verdicts"][0]["left_out"] == 1
+    with (tmp_path / "comparison.csv").open(newline="") as handle:
+        saved_rows = {(row["model"], float(row["phi"]), float(row["rate"])): row for row in csv.DictReader(handle)
+                      if row["observable"] == "shear_stress"}
+    first_row, second_row, third_row = (saved_rows[point.key[0], point.key[3], point.key[4]]
+                                        for point in (first, second, third))
+    assert float(first_row["value_b"]) == first.value_b and second_row["z"] == "0.0"
+    assert third_row["value_b"] == third_row["z"] == "" and float(third_row["value_a"]) == third.value_a
     # a shift at a few precise points only: the weighted mean ratio's error grows with the scatter
     rows_c = [dict(row) for row in rows_a]
     for row in rows_c[:3]:

@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
@@ -68,6 +69,12 @@ def _fsync(path: Path) -> None:
         os.fsync(descriptor)
     finally:
         os.close(descriptor)
+
+
+def json_number(value: float) -> float | None:
+    """JSON has no NaN or infinity: such values are written as null (``json.dumps`` would write the invalid
+    tokens ``NaN`` / ``Infinity``, which strict readers such as ``jq`` or JavaScript refuse)."""
+    return value if math.isfinite(value) else None
 
 
 def write_json(target: Path, payload: Mapping[str, Any], replace: bool = True) -> None:

@@ -19,6 +19,7 @@ weights the points by their errors, so a few precise points dominate it: the per
 
 from __future__ import annotations
 
+import csv
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -224,20 +225,37 @@ def format_comparison(comparison: Comparison, labels: tuple[str, str] = ("A", "B
     return "\n".join(lines)
 
 
+def csv_number_cells(numbers: Sequence[float]) -> list[str]:
+    """Numbers as CSV cells: ``repr`` (round-trips exactly), an empty cell for NaN or infinity."""
+    return [repr(number) if math.isfinite(number) else "" for number in numbers]
+
+
+def verdict_record(verdict: ObservableVerdict) -> dict[str, Any]:
+    """An observable's verdict as a JSON record, null for non-numbers (``io.json_number``)."""
+    return {name: io.json_number(value) if isinstance(value, float) else value
+            for name, value in vars(verdict).items()}
+
+
+CSV_COLUMNS = ("model", "dynamics", "dim", "phi", "rate", "observable", "value_a", "error_a", "value_b", "error_b",
+               "ratio", "ratio_err", "z", "marked")
+
+
 def write_comparison(comparison: Comparison, out_dir: Path, labels: tuple[str, str] = ("A", "B")) -> list[Path]:
-    """``comparison.csv`` (one row per point and observable), ``comparison.json`` (the verdicts) and
+    """``comparison.csv`` (one row per point and observable; empty cells for non-numbers), ``comparison.json``
+    (the verdicts; null for non-numbers) and
     ``comparison.png`` / ``.pdf`` (B/A against φ, one panel per observable) in ``out_dir``; returns the paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
     csv_path = out_dir / "comparison.csv"
-    header = "model,dynamics,dim,phi,rate,observable,value_a,error_a,value_b,error_b,ratio,ratio_err,z,marked\n"
-    body = "".join(
-        f"{p.key[0]},{p.key[1]},{p.key[2]},{p.key[3]!r},{p.key[4]!r},{p.observable},{p.value_a!r},{p.error_a!r},"
-        f"{p.value_b!r},{p.error_b!r},{p.ratio!r},{p.ratio_err!r},{p.z!r},{p.marked}\n" for p in comparison.points)
-    with io.atomic_path(csv_path) as temporary:
-        temporary.write_text(header + body)
+    with io.atomic_path(csv_path) as temporary, open(temporary, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(CSV_COLUMNS)
+        for point in comparison.points:
+            numbers = (point.value_a, point.error_a, point.value_b, point.error_b, point.ratio, point.ratio_err,
+                       point.z)
+            writer.writerow([*point.key, point.observable, *csv_number_cells(numbers), point.marked])
     json_path = out_dir / "comparison.json"
     io.write_json(json_path, {"labels": list(labels), "consistency_p": CONSISTENCY_P,
-                              "verdicts": [vars(verdict) for verdict in comparison.verdicts],
+                              "verdicts": [verdict_record(verdict) for verdict in comparison.verdicts],
                               "only_a": comparison.only_a, "only_b": comparison.only_b})
     return [csv_path, json_path, *comparison_figure(comparison, out_dir / "comparison", labels)]
 

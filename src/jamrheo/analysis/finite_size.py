@@ -34,9 +34,11 @@ from jamrheo.analysis.compare import (
     ObservableVerdict,
     PointComparison,
     StateKey,
+    csv_number_cells,
     is_marked,
     observable_verdict,
     state_key,
+    verdict_record,
     verdict_text,
 )
 from jamrheo.analysis.table import OBSERVABLES
@@ -218,11 +220,6 @@ CSV_COLUMNS = ("model", "dynamics", "dim", "phi", "rate", "observable", "n", "n_
                "value_ref", "error_ref", "ratio", "ratio_err", "z", "marked")
 
 
-def _json_number(value: float) -> float | None:
-    """JSON has no NaN or infinity: such values are written as null."""
-    return value if math.isfinite(value) else None
-
-
 def write_finite_size(result: FiniteSize, out_dir: Path) -> list[Path]:
     """``finite_size.csv`` (one row per point, observable and size; empty cells for non-numbers),
     ``finite_size.json`` (the verdicts, the points held at one size, those set against a smaller reference) and
@@ -236,13 +233,12 @@ def write_finite_size(result: FiniteSize, out_dir: Path) -> list[Path]:
             point = pair.comparison
             numbers = (point.value_b, point.error_b, point.value_a, point.error_a, point.ratio, point.ratio_err,
                        point.z)
-            writer.writerow([*point.key, point.observable, pair.n, pair.n_ref,
-                             *(repr(number) if math.isfinite(number) else "" for number in numbers), point.marked])
+            writer.writerow([*point.key, point.observable, pair.n, pair.n_ref, *csv_number_cells(numbers),
+                             point.marked])
     json_path = out_dir / "finite_size.json"
     verdicts = []
     for size_verdict in result.verdicts:
-        fields = {name: _json_number(value) if isinstance(value, float) else value
-                  for name, value in vars(size_verdict.verdict).items()}
+        fields = verdict_record(size_verdict.verdict)
         model, dynamics, dimension = size_verdict.system
         verdicts.append({"model": model, "dynamics": dynamics, "dim": dimension, "n": size_verdict.n,
                          "n_ref": size_verdict.n_ref, **fields})

@@ -3,6 +3,7 @@
 import pytest
 
 from jamrheo import RunConfig, simulate_state_point
+from jamrheo.engine import max_threads
 from jamrheo.run import TIMING_FIELDS, load_checkpoint
 
 CONFIG = RunConfig(n=60, phi=0.62, rate=2e-2, strain=0.6, transient=0.1, snapshots=2, seed=3)
@@ -37,3 +38,26 @@ def test_checkpoint_of_other_parameters_is_refused(tmp_path):
     other = CONFIG.model_copy(update={"rate": 3e-2})
     with pytest.raises(ValueError, match="other parameters"):
         simulate_state_point(other, progress=False, checkpoint=checkpoint)
+
+
+@pytest.mark.skipif(max_threads() < 2, reason="numba allows one thread here")
+def test_a_resumed_run_records_how_each_stretch_of_steps_was_computed(tmp_path):
+    """Threads and storage order are outside a point's identity, so a checkpoint resumes on another thread count;
+    the summary then says from which step the trajectory ran on which (a bit-for-bit rerun needs it)."""
+    import h5py
+
+    checkpoint = tmp_path / "checkpoint.h5"
+    reference = simulate_state_point(CONFIG, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+    assert reference.summary["computed_as"] == [{"from_step": 0, "threads": 1, "sort_every": 0}]
+    saved_step = load_checkpoint(checkpoint, CONFIG).simulation.step
+    two_threads = CONFIG.model_copy(update={"threads": 2})
+    resumed = simulate_state_point(two_threads, progress=False, checkpoint=checkpoint, checkpoint_seconds=1e9)
+    assert resumed.summary["computed_as"] == [{"from_step": 0, "threads": 1, "sort_every": 0},
+                                              {"from_step": saved_step, "threads": 2, "sort_every": 0}]
+    # a checkpoint of the code before the record: its steps are marked unknown, not claimed for this sitting's count
+    simulate_state_point(CONFIG, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+    with h5py.File(checkpoint, "a") as handle:
+        del handle.attrs["computed_as"]
+    older = simulate_state_point(CONFIG, progress=False, checkpoint=checkpoint, checkpoint_seconds=1e9)
+    assert older.summary["computed_as"] == [{"from_step": 0, "threads": None, "sort_every": None},
+                                            {"from_step": saved_step, "threads": 1, "sort_every": 0}]

@@ -13,7 +13,7 @@ import json
 import math
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from importlib.metadata import version
 from pathlib import Path
 from typing import Any
@@ -179,6 +179,16 @@ def extended_production_steps(
 
 
 @dataclass
+class ComputedStretch:
+    """From ``from_step`` on (until the next record) the trajectory ran on ``threads`` threads with storage order
+    ``sort_every`` (``ShearSimulation``); both None for steps saved by a checkpoint that did not keep them."""
+
+    from_step: int
+    threads: int | None
+    sort_every: int | None
+
+
+@dataclass
 class _Progress:
     """What a run has produced so far; all of it goes into a checkpoint."""
 
@@ -197,6 +207,16 @@ class _Progress:
     #: wall time [s] of the earlier sittings of a resumed run, and when this sitting started (time.perf_counter)
     earlier_wall_seconds: float = 0.0
     sitting_start: float = field(default_factory=time.perf_counter)
+    #: how the trajectory was computed, one record per stretch of steps run alike. Threads and storage order are
+    #: not part of a point's identity, but a bit-for-bit rerun needs them.
+    computed_as: list[ComputedStretch] = field(default_factory=list)
+
+    def record_computation(self) -> None:
+        """Open a record for the steps from now on when the thread count or storage order differs from the last."""
+        current = ComputedStretch(self.simulation.step, self.simulation.threads, self.simulation.sort_every)
+        last = self.computed_as[-1] if self.computed_as else None
+        if last is None or (last.threads, last.sort_every) != (current.threads, current.sort_every):
+            self.computed_as.append(current)
 
     @property
     def wall_seconds(self) -> float:
@@ -273,7 +293,8 @@ def _placed_system(config: RunConfig) -> ParticleSystem:
 
 def _shear(config: RunConfig, system: ParticleSystem) -> ShearSimulation:
     return ShearSimulation(system, config.contact_model, config.rate, config.time_step, config.skin_length,
-                           dynamics=config.dynamics, drag=config.drag_coefficient or 1.0)
+                           dynamics=config.dynamics, drag=config.drag_coefficient or 1.0,
+                           sort_every=config.sort_every)
 
 
 def _start(config: RunConfig) -> _Progress:
@@ -298,6 +319,7 @@ def save_checkpoint(path: Path, config: RunConfig, progress: _Progress) -> None:
         handle.attrs["production_steps"] = progress.production_steps
         handle.attrs["extensions"] = progress.extensions
         handle.attrs["relaxation"] = json.dumps(vars(progress.relaxation))
+        handle.attrs["computed_as"] = json.dumps([asdict(record) for record in progress.computed_as])
         if progress.overlap_step is not None and progress.switch_step is not None:
             handle.attrs["production_dt"] = progress.simulation.dt
             handle.attrs["switch_step"] = progress.switch_step
@@ -373,6 +395,9 @@ def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
         earlier_wall_seconds = float(handle.attrs.get("wall_seconds", engine_seconds))
         production_steps = int(handle.attrs["production_steps"])
         extensions = int(handle.attrs["extensions"])
+        # checkpoints written before it was kept: how their steps were computed is not known
+        computed_as = [ComputedStretch(**record) for record in json.loads(handle.attrs["computed_as"])] if (
+            "computed_as" in handle.attrs) else [ComputedStretch(0, None, None)]
         overlap_step, switch_step, production_dt = None, None, None
         if "production_dt" in handle.attrs:
             overlap_step = OverlapTimeStep(**json.loads(handle.attrs["overlap_step"]))
@@ -388,7 +413,7 @@ def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
     if correlation_saved is not None:
         correlation = _CorrelationBlocks(correlation.n_bins, correlation.bin_width, *correlation_saved)
     return _Progress(simulation, relaxation, production_steps, chunks, frames, engine_seconds, extensions,
-                     correlation, overlap_step, switch_step, earlier_wall_seconds)
+                     correlation, overlap_step, switch_step, earlier_wall_seconds, computed_as=computed_as)
 
 
 def available_cores() -> int:
@@ -421,6 +446,7 @@ def simulate_state_point(
     state.sitting_start = wall_start
     simulation = state.simulation
     simulation.threads = threads
+    state.record_computation()
     system = simulation.system
     correlation = state.correlation if state.correlation is not None else _CorrelationBlocks.empty(float(system.box[1]))
     state.correlation = correlation
@@ -510,6 +536,7 @@ def simulate_state_point(
         "neighbour_rebuilds": simulation.n_rebuilds,
         "threads": simulation.threads,
         "sort_every": simulation.sort_every,
+        "computed_as": [asdict(record) for record in state.computed_as],
         "fire_iterations": state.relaxation.iterations,
         "fire_converged": state.relaxation.converged,
         "wall_seconds": state.wall_seconds,
@@ -586,6 +613,8 @@ def _switch_time_step(config: RunConfig, state: _Progress) -> None:
     # the last transient sample must land on the new count exactly, so that it stays out of production
     samples[:, 0] = np.minimum(samples[:, 0] * (simulation.step / old_steps), simulation.step)
     state.chunks = [samples]
+    for record in state.computed_as:
+        record.from_step = min(round(record.from_step * (simulation.step / old_steps)), simulation.step)
     state.overlap_step, state.switch_step = overlap_step, simulation.step
     state.production_steps = state.phase(config).production_steps
 

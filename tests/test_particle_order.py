@@ -196,3 +196,23 @@ def test_a_run_with_sorted_storage_resumes_from_its_checkpoint_bit_for_bit(tmp_p
     physics = [{key: value for key, value in result.summary.items() if key not in TIMING_FIELDS}
                for result in (resumed, reference)]
     assert physics[0] == physics[1]
+
+    # the same storage order set per point rather than by the automatic rule: the same trajectory
+    monkeypatch.undo()
+    chosen = simulate_state_point(config.model_copy(update={"sort_every": 50}), progress=False)
+    assert chosen.summary["computed_as"] == [{"from_step": 0, "threads": 1, "sort_every": 50}]
+    assert {key: value for key, value in chosen.summary.items() if key not in TIMING_FIELDS} == physics[1]
+
+
+def test_sort_every_is_a_per_point_setting_outside_the_identity(tmp_path, capsys) -> None:
+    from jamrheo import RunConfig
+    from jamrheo.campaign.spec import CampaignConfig
+    from jamrheo.cli import main
+
+    assert RunConfig(sort_every=0).identity() == RunConfig(sort_every=500).identity() == RunConfig().identity()
+    campaign = CampaignConfig(models=["linear"], phi=[0.6], rates=[1e-3], n=8000, sort_every=0)
+    assert [point.sort_every for point in campaign.state_points()] == [0]
+    assert main(["run", "--sort-every", "-1", "--out", str(tmp_path / "run")]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "--sort-every" in error and "greater than or equal to 0" in error
+    assert not (tmp_path / "run").exists()

@@ -47,6 +47,8 @@ _RUN_OPTIONS: tuple[tuple[str, str, Any, str], ...] = (
     ("--snapshots", "snapshots", int, "configurations written to trajectory.gsd (default 0)"),
     ("--threads", "threads", int, "cores for this point, >= 1 (default: 1 below 2000 particles, else all cores); "
                                   "not part of the point's identity"),
+    ("--sort-every", "sort_every", int, "steps between re-orderings of the particles in memory, >= 0 (0: never; "
+                                        "default: 2000 from 4000 particles on, else 0); not part of the identity"),
 )
 
 

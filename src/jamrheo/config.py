@@ -179,6 +179,10 @@ class RunConfig(BaseModel):
         threads: cores the point runs on (the threaded engine, ``jamrheo.kernels.threaded``); default: chosen
             by ``threads_on`` from N and the cores the point has. Not part of the point's identity: results on K
             threads agree with one thread within statistical error, one thread is bit-for-bit deterministic.
+        sort_every: steps between re-orderings of the particles in memory (``ShearSimulation.sort_every``; 0:
+            never); default ``engine.default_sort_every(n)``, on from 4000 particles. Not part of the point's
+            identity, like ``threads``: it reorders sums only; 0 gives the trajectories of code before the storage
+            order.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -209,6 +213,7 @@ class RunConfig(BaseModel):
     large_fraction: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = 0.5
     max_overlap: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] = 0.35
     threads: Annotated[int, Field(ge=1)] | None = None
+    sort_every: Annotated[int, Field(ge=0)] | None = None
     box_aspect: tuple[
         Annotated[float, Field(gt=0.0, allow_inf_nan=False)],
         Annotated[float, Field(gt=0.0, allow_inf_nan=False)],
@@ -299,9 +304,10 @@ class RunConfig(BaseModel):
     def identity(self) -> dict[str, Any]:
         """The resolved parameters as a JSON-ready dict: a campaign's signac state point, a checkpoint's key.
 
-        ``threads`` is left out: it says how the point is computed, not which point it is (the summary records it).
-        ``dt_rule`` is left out at its default, so that the identities of points stored before it existed hold."""
-        excluded = {"threads"} | ({"dt_rule"} if self.dt_rule == "reference" else set())
+        ``threads`` and ``sort_every`` are left out: they say how the point is computed, not which point it is (the
+        summary records them). ``dt_rule`` is left out at its default, so that the identities of points stored
+        before it existed hold."""
+        excluded = {"threads", "sort_every"} | ({"dt_rule"} if self.dt_rule == "reference" else set())
         return self.resolved().model_dump(mode="json", exclude=excluded)
 
     def threads_on(self, cores: int) -> int:

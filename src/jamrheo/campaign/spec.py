@@ -58,6 +58,7 @@ class CampaignConfig(BaseModel):
     ``RunConfig.dt_rule`` for every point. ``dynamics``, ``dim`` and
     ``drag`` are those of ``RunConfig`` (inertial 3D by default), for every point of the campaign. ``threads``:
     cores per point (``RunConfig.threads``; default: chosen per point from N and the cores each point has).
+    ``sort_every``: ``RunConfig.sort_every`` for every point (default: from N).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -81,6 +82,7 @@ class CampaignConfig(BaseModel):
     skin: PositiveFloat | None = None
     snapshots: Annotated[int, Field(ge=0)] = 0
     threads: Annotated[int, Field(ge=1)] | None = None
+    sort_every: Annotated[int, Field(ge=0)] | None = None
     checkpoint_seconds: PositiveFloat = 600.0
 
     @field_validator("phi")
@@ -129,7 +131,7 @@ class CampaignConfig(BaseModel):
                             target_error=self.target_error,
                             max_strain=self._for_rate("max_strain", rate) if capped else None,
                             dt=self.dt.get(model), dt_rule=self.dt_rule, skin=self.skin, snapshots=self.snapshots,
-                            threads=self.threads,
+                            threads=self.threads, sort_every=self.sort_every,
                         ))
         return points
 

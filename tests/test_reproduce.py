@@ -354,6 +354,27 @@ def test_sweep_wall_time_counts_stopped_sittings_and_says_what_it_cannot():
         "20 min this session, 30 min in all (3 session(s); 1 stopped from outside, counted to their last record; "
         "1 stopped before any record, not counted: the total is a lower bound)")
     assert sweep_wall_time(sessions[2:]) == "20 min this session, 20 min in all (1 session(s))"
+    interrupted = [*sessions[1:], {"sweep_wall_seconds": 300.0, "stopped_early": True, "interrupted": True}]
+    assert sweep_wall_time(interrupted) == (
+        "5 min this session, 35 min in all (3 session(s); 1 interrupted (Ctrl-C), counted in full; 1 stopped from "
+        "outside, counted to their last record)")
+
+
+def test_ctrl_c_during_the_sweep_records_the_sitting_to_its_end(tmp_path, monkeypatch):
+    """A KeyboardInterrupt in the sweep reaches the caller; the sitting's state says it was interrupted and how long
+    it ran, so the next sitting's total counts it in full (no simulation runs: the sweep is replaced)."""
+    from jamrheo.reproduce import pipeline
+
+    def interrupted_sweep(*arguments, **options):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pipeline, "sweep", interrupted_sweep)
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        reproduce(TINY_PRESET, out, workers=1, progress=False)
+    session = json.loads((out / "reproduce.json").read_text())["sessions"][-1]
+    assert session["interrupted"] is session["stopped_early"] is True and session["sweep_wall_seconds"] >= 0.0
+    assert "points_run" not in session
 
 
 def test_progress_heartbeat_records_the_elapsed_time_while_the_sweep_runs(monkeypatch):

@@ -515,12 +515,16 @@ def sweep_wall_time(sessions: list[dict[str, Any]]) -> str:
 
     A sitting stopped from outside keeps the elapsed time of its last heartbeat (``HEARTBEAT_SECONDS``), so its
     share is low by up to that much; sittings from before the heartbeat existed, stopped that way, recorded nothing.
+    A sitting interrupted by Ctrl-C (KeyboardInterrupt) records its time to the end.
     """
     last = float(sessions[-1].get("sweep_wall_seconds", 0.0))
     total = sum(float(entry.get("sweep_wall_seconds", 0.0)) for entry in sessions)
     unrecorded = sum("sweep_wall_seconds" not in entry for entry in sessions)
-    stopped = sum(bool(entry.get("stopped_early")) for entry in sessions)
+    interrupted = sum(bool(entry.get("interrupted")) for entry in sessions)
+    stopped = sum(bool(entry.get("stopped_early")) for entry in sessions) - interrupted
     text = f"{_duration(last)} this session, {_duration(total)} in all ({len(sessions)} session(s)"
+    if interrupted:
+        text += f"; {interrupted} interrupted (Ctrl-C), counted in full"
     if stopped:
         text += f"; {stopped} stopped from outside, counted to their last record"
     if unrecorded:
@@ -551,9 +555,11 @@ def run_reproduction(plan: ReproducePlan, progress: bool = True) -> ReproduceRes
         adopt_legacy_jobs(campaign)
     points = [(config, Path(job.path)) for config, job in campaign.jobs()]
 
-    def record_elapsed() -> None:
+    def record_elapsed(interrupted: bool = False) -> None:
         session["sweep_wall_seconds"] = round(time.monotonic() - started, 1)
         session["stopped_early"] = True  # until the sweep ends, below
+        if interrupted:
+            session["interrupted"] = True
         try:
             io.write_json(out_dir / STATE_FILE, state)
         except OSError:  # a full disk, say: the sweep's own writes will say so; this record waits for the next beat
@@ -564,6 +570,10 @@ def run_reproduction(plan: ReproducePlan, progress: bool = True) -> ReproduceRes
         bar.start()
         try:
             report = sweep(campaign, plan.scheduler, plan.workers, plan.retry_failed, progress=False)
+        except KeyboardInterrupt:  # Ctrl-C: the sitting's time is known to the end, unlike a kill from outside
+            bar.stop()
+            record_elapsed(interrupted=True)
+            raise
         finally:
             bar.stop()
         shutil.copyfile(report.results, out_dir / RESULTS_CSV)

@@ -137,3 +137,10 @@ def test_each_sweep_variant_is_compiled_with_its_own_law_and_flag():
 def test_recompile_refuses_a_binding_the_source_does_not_use():
     with pytest.raises(ValueError, match="RECORD_OBSERVABLE"):
         recompile(contacts.sweep_pairs, "never_compiled", RECORD_OBSERVABLE=False)
+
+
+def test_recompile_keeps_the_kernels_own_compile_options():
+    """A twin of an ``inline="always"`` kernel is inlined too (its options are not reset to njit's defaults)."""
+    twin = recompile(contacts.overlap_power_hertz, "overlap_power_hertz_twin_never_called", parallel=False)
+    assert twin.targetoptions["inline"] == "always" == contacts.overlap_power_hertz.targetoptions["inline"]
+    assert twin.targetoptions["parallel"] is False and threaded.sllod_advance.targetoptions["parallel"] is True

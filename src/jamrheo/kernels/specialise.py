@@ -19,7 +19,9 @@ def recompile(kernel, name, *, parallel=False, **rebound):
     Each distinct binding needs its own ``name``: numba's cache knows a function by its name and source, not by the
     values of its globals. A name in ``rebound`` that the source does not use is refused (a misspelt binding would
     otherwise compile the default silently). The other globals are those of the kernel's module as they stand when
-    this is called, so call it after the module has defined what the kernel uses.
+    this is called, so call it after the module has defined what the kernel uses. A dispatcher's own compile
+    options (``inline``, ``fastmath``, ``boundscheck``, ...) carry over to the twin; ``cache`` and ``parallel`` are
+    those given here.
     """
     source = getattr(kernel, "py_func", kernel)
     unused = sorted(set(rebound) - set(source.__code__.co_names))
@@ -29,4 +31,5 @@ def recompile(kernel, name, *, parallel=False, **rebound):
     twin = types.FunctionType(source.__code__, namespace, name, source.__defaults__, source.__closure__)
     twin.__qualname__ = name
     twin.__doc__ = source.__doc__
-    return njit(cache=True, parallel=parallel)(twin)
+    options = {key: value for key, value in getattr(kernel, "targetoptions", {}).items() if key != "nopython"}
+    return njit(**{**options, "cache": True, "parallel": parallel})(twin)

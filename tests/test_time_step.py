@@ -85,6 +85,12 @@ def test_the_linear_law_keeps_its_step_and_a_dilute_gas_is_capped():
     # the linear contact time does not depend on the overlap
     linear = RunConfig(**{**HERTZ, "model": "linear"})
     assert overlap_time_step(linear, np.array([0.001, 0.002, 0.03])).dt == pytest.approx(linear.time_step, rel=1e-12)
+    # ... nor in a gas with no contact in the samples, whose collisions still last t_c
+    linear_gas = overlap_time_step(linear, np.zeros(10))
+    assert linear_gas.dt == pytest.approx(linear.time_step, rel=1e-12) and not linear_gas.capped
+    for dynamics in ("inertial", "overdamped"):
+        gas = RunConfig(**{**HERTZ, "model": "linear", "dynamics": dynamics, "phi": 0.05})
+        assert overlap_time_step(gas, np.zeros(4)).dt == pytest.approx(gas.default_dt(), rel=1e-12)
     hertz = RunConfig(**HERTZ)
     no_contacts = overlap_time_step(hertz, np.zeros(10))
     assert no_contacts.capped and no_contacts.dt == OVERLAP_RULE_MAX_GROWTH * hertz.time_step

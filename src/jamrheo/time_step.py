@@ -14,7 +14,9 @@ contact that overlaps twice as far as any seen still has STEPS_PER_CONTACT steps
 stability bound as the default's); and run the production (and its extensions) with that step, bounded to between
 1 / OVERLAP_RULE_MAX_SHRINK and OVERLAP_RULE_MAX_GROWTH times the configured step (``jamrheo.config``). The
 transient's samples are deterministic for a seed on one thread (on K threads, for that K), so the rule is too.
-Whether production overlaps exceed δ_set is recorded (``dt_overlap_exceeded_fraction``).
+Whether production overlaps exceed δ_set is recorded (``dt_overlap_exceeded_fraction``). A transient with no
+contact in its second half's samples (a dilute gas) gets the upper bound under Hertz and the default step under
+the linear law, whose contact time does not depend on the overlap.
 
 Changing the step mid-run is exact for the integrator: a step is a map of (r, c, F) to (r, c, F), and the next one
 may use another dt. The Lees–Edwards offset follows from the strain, which must stay continuous:
@@ -68,7 +70,9 @@ def overlap_time_step(config: RunConfig, transient_max_overlaps: NDArray[np.floa
     configured = config.time_step
     ceiling = OVERLAP_RULE_MAX_GROWTH * configured
     floor = configured / OVERLAP_RULE_MAX_SHRINK
-    if observed <= 0.0:  # no contact in the second half: a dilute gas; the cap is then the only bound
+    # no contact in the second half: a dilute gas, whose collisions fall between samples. Under Hertz their
+    # overlaps are not known and the cap is the only bound; the linear law's step does not depend on them.
+    if observed <= 0.0 and config.contact_model.exponent != 1.0:
         return OverlapTimeStep(observed, 0.0, ceiling, True)
     set_overlap = OVERLAP_SAFETY * observed
     wanted = config.time_step_at_overlap(set_overlap)

@@ -250,5 +250,16 @@ def test_combined_rows_take_the_worst_flag_and_refuse_runs_of_other_inputs():
     assert row["elastic_energy_per_particle"] == pytest.approx(row["elastic_energy"] / 100)
     # combining a combined table changes nothing
     assert combine_runs([row]) == [row]
+    # how each run was computed is kept run by run where the runs differ, not averaged or pooled
+    computed = [{**run(seed, True, []), "threads": threads, "sort_every": 0,
+                 "computed_as": json.dumps([{"from_step": 0, "threads": threads, "sort_every": 0}])}
+                for seed, threads in ((1, 1), (2, 2))]
+    computed.append(run(3, True, []))  # a summary from before the records
+    (mixed,) = combine_runs(computed)
+    assert json.loads(mixed["threads"]) == [1, 2, None] and json.loads(mixed["sort_every"]) == [0, 0, None]
+    assert json.loads(mixed["computed_as"]) == [[{"from_step": 0, "threads": 1, "sort_every": 0}],
+                                                [{"from_step": 0, "threads": 2, "sort_every": 0}], None]
+    (alike,) = combine_runs([computed[0], {**computed[1], "threads": 1, "computed_as": computed[0]["computed_as"]}])
+    assert alike["threads"] == 1 and alike["computed_as"] == computed[0]["computed_as"]
     with pytest.raises(CollapseError, match=r"differ in inputs.dt"):
         combine_runs([run(1, True, []), run(2, True, [], dt=0.001)])

@@ -81,7 +81,7 @@ def test_the_rule_agrees_with_the_reference_step_within_the_statistical_errors(h
         assert abs(ours[name] - theirs[name]) < 4.0 * combined, name
 
 
-def test_the_linear_law_keeps_its_step_and_a_dilute_gas_is_capped():
+def test_the_linear_law_keeps_its_step_and_a_dilute_hertz_gas_is_capped():
     # the linear contact time does not depend on the overlap
     linear = RunConfig(**{**HERTZ, "model": "linear"})
     assert overlap_time_step(linear, np.array([0.001, 0.002, 0.03])).dt == pytest.approx(linear.time_step, rel=1e-12)
@@ -190,3 +190,70 @@ def test_overdamped_dynamics_takes_the_relaxation_time_at_the_measured_overlap()
     for name in ("shear_stress", "pressure_zz"):
         combined = math.hypot(overlap[f"{name}_err"], reference[f"{name}_err"])
         assert abs(overlap[name] - reference[name]) < 4.0 * combined, name
+
+
+def test_results_and_checkpoints_of_an_earlier_form_of_the_rule_are_stale(tmp_path, hertz_pair):
+    """A change of the rule touches some points only: those whose recorded step today's rule, given their recorded
+    overlap, would not set are stale (left out of the tables, rerun by --recompute-stale); the others stay done."""
+    import json
+
+    import h5py
+
+    from jamrheo import io
+    from jamrheo.campaign.store import checkpoint_rule_changed, job_state, summary_rule_changed
+    from jamrheo.campaign.sweep import _checkpoint_is_stale
+    from jamrheo.run import CheckpointError
+    from jamrheo.time_step import OverlapTimeStep, rule_changed, step_for_observed_overlap
+
+    reference, overlap = hertz_pair
+    assert not summary_rule_changed(overlap.summary) and not summary_rule_changed(reference.summary)
+    done, stale = tmp_path / "done", tmp_path / "stale"
+    done.mkdir()
+    io.write_json(done / "summary.json", overlap.summary)
+    assert job_state(done) == ("done", "")
+    # the same point as a rule that set twice the step would have left it
+    stale.mkdir()
+    io.write_json(stale / "summary.json", {**overlap.summary, "dt": 2.0 * overlap.summary["dt"]})
+    state, detail = job_state(stale)
+    assert state == "stale" and "earlier form of the overlap time-step rule" in detail
+    # the change of this version: a linear gas (no contact sampled) got the 4x cap, now the default step
+    gas = RunConfig(**{**HERTZ, "model": "linear", "phi": 0.05})
+    assert rule_changed(gas, OverlapTimeStep(0.0, 0.0, OVERLAP_RULE_MAX_GROWTH * gas.time_step, True))
+    assert not rule_changed(gas, step_for_observed_overlap(gas, 0.0))
+    # a checkpoint past the switch, its step set by the earlier rule: refused, and discarded by --recompute-stale
+    config = RunConfig(**HERTZ)
+    checkpoint = tmp_path / "job" / "checkpoint.h5"
+    checkpoint.parent.mkdir()
+    simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+    assert load_checkpoint(checkpoint, config).switch_step is not None and not checkpoint_rule_changed(checkpoint)
+    with h5py.File(checkpoint, "a") as handle:
+        taken = json.loads(handle.attrs["overlap_step"])
+        handle.attrs["overlap_step"] = json.dumps({**taken, "dt": 2.0 * taken["dt"]})
+    assert checkpoint_rule_changed(checkpoint) and _checkpoint_is_stale(checkpoint.parent)
+    assert "--recompute-stale discards it" in job_state(checkpoint.parent)[1]
+    with pytest.raises(CheckpointError, match="earlier form of the overlap time-step rule"):
+        load_checkpoint(checkpoint, config)
+
+
+def test_records_of_how_the_transient_was_computed_are_renumbered_at_the_switch(tmp_path, monkeypatch):
+    """A run stopped in its transient and resumed with another storage order: the record opened there is moved to
+    the production's step count with the samples."""
+    import jamrheo.run as run_module
+
+    config = RunConfig(**HERTZ)
+    checkpoint = tmp_path / "checkpoint.h5"
+
+    def killed(*_args):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as patch:
+        patch.setattr(run_module, "_switch_time_step", killed)
+        with pytest.raises(KeyboardInterrupt):
+            simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+    saved_step = load_checkpoint(checkpoint, config).simulation.step
+    resumed = simulate_state_point(config.model_copy(update={"sort_every": 50}), progress=False,
+                                   checkpoint=checkpoint, checkpoint_seconds=1e9).summary
+    ratio = resumed["transient_steps"] / config.transient_steps
+    assert ratio != 1.0
+    assert resumed["computed_as"] == [{"from_step": 0, "threads": 1, "sort_every": 0},
+                                      {"from_step": round(saved_step * ratio), "threads": 1, "sort_every": 50}]

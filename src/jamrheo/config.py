@@ -25,7 +25,9 @@ MODEL_PRESETS: dict[str, dict[str, float]] = {
 #: bit, and a point resumed with another thread count or storage order continues another such trajectory
 #: (docs/campaigns.md, "Identity"). Recorded in
 #: every checkpoint and summary: a checkpoint of another version is refused, a result of another version is
-#: reported as stale and kept out of the results tables (docs/campaigns.md, "Identity").
+#: reported as stale and kept out of the results tables (docs/campaigns.md, "Identity"). A change of the overlap
+#: time-step rule (``time_step.step_for_observed_overlap``) needs no bump: the points it touches are found from
+#: their recorded overlap (``time_step.rule_changed``).
 PHYSICS_VERSION = 1
 #: The physics version of files written before versions were recorded (summaries, checkpoints of format 2).
 UNRECORDED_PHYSICS_VERSION = 1
@@ -292,7 +294,8 @@ class RunConfig(BaseModel):
         """The same run with every value the code would fill in written out: ``dt``, ``skin``, ``sample_every``,
         ``stiffness``, ``exponent``, ``drag`` (overdamped), ``damping`` (0 for overdamped) and ``max_strain`` (with
         ``target_error``). Two configs run the same trajectory (at one PHYSICS_VERSION, on the same number of
-        threads) exactly when their resolved forms are equal, whatever a code default is changed to later."""
+        threads and storage order) exactly when their resolved forms, less ``threads`` and ``sort_every``
+        (``identity``), are equal, whatever a code default is changed to later."""
         contact = self.contact_model
         return self.model_copy(update={
             "dt": self.time_step, "skin": self.skin_length, "sample_every": self.sampling_interval,

@@ -1,6 +1,9 @@
 """Output files, each written to a temporary name in the same directory and renamed into place.
 
-- ``summary.json``: inputs and averaged observables.
+- ``summary.json``: inputs and averaged observables; an undefined value (an error that could not be estimated, a
+  correlation length without a minimum) is ``NaN``, Python's extension of JSON, which Python, pandas and
+  ``read_table`` read back as such. The outputs for other tools (``exponents.json``, ``claims.json``, the
+  comparisons) write null instead (``json_safe``).
 - ``timeseries.h5``: one dataset per sampled observable (HDF5, h5py).
 - ``trajectory.gsd``: configurations (gsd, HOOMD schema) that OVITO and freud open directly.
 """
@@ -71,10 +74,18 @@ def _fsync(path: Path) -> None:
         os.close(descriptor)
 
 
-def json_number(value: float) -> float | None:
-    """JSON has no NaN or infinity: such values are written as null (``json.dumps`` would write the invalid
-    tokens ``NaN`` / ``Infinity``, which strict readers such as ``jq`` or JavaScript refuse)."""
-    return value if math.isfinite(value) else None
+def json_safe(value: Any) -> Any:
+    """``value`` with every NaN or infinity, in nested dicts, lists and tuples too, replaced by None (null).
+
+    JSON has no NaN or infinity: ``json.dumps`` would write the invalid tokens ``NaN`` / ``Infinity``, which strict
+    readers such as ``jq`` or JavaScript refuse. The outputs meant for other tools pass through this."""
+    if isinstance(value, dict):
+        return {key: json_safe(inner) for key, inner in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(inner) for inner in value]
+    if isinstance(value, float | np.floating) and not math.isfinite(value):
+        return None
+    return value
 
 
 def write_json(target: Path, payload: Mapping[str, Any], replace: bool = True) -> None:

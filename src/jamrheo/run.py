@@ -38,7 +38,7 @@ from jamrheo.engine import (
 )
 from jamrheo.kernels.velocity_correlation import accumulate_transverse_correlation
 from jamrheo.statistics import detect_stationarity, time_average
-from jamrheo.time_step import OverlapTimeStep, exceeded_fraction, overlap_time_step, production_config
+from jamrheo.time_step import OverlapTimeStep, exceeded_fraction, overlap_time_step, production_config, rule_changed
 
 #: Particle-steps per compiled call: about a second of work, so the bar moves and checkpoints are timely.
 CHUNK_PARTICLE_STEPS = 5_000_000
@@ -181,7 +181,11 @@ def extended_production_steps(
 @dataclass
 class ComputedStretch:
     """From ``from_step`` on (until the next record) the trajectory ran on ``threads`` threads with storage order
-    ``sort_every`` (``ShearSimulation``); both None for steps saved by a checkpoint that did not keep them."""
+    ``sort_every`` (``ShearSimulation``); both None for steps saved by a checkpoint that did not keep them.
+
+    ``from_step`` counts in the run's step numbering: under ``dt_rule = "overlap"`` the steps before the switch are
+    renumbered to the production step (``_switch_time_step``), so a record opened in the transient holds its step
+    in the new count, rounded to a whole step."""
 
     from_step: int
     threads: int | None
@@ -396,11 +400,16 @@ def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
         production_steps = int(handle.attrs["production_steps"])
         extensions = int(handle.attrs["extensions"])
         # checkpoints written before it was kept: how their steps were computed is not known
-        computed_as = [ComputedStretch(**record) for record in json.loads(handle.attrs["computed_as"])] if (
+        # (a later version may add to a record: the fields known here are read)
+        computed_as = [ComputedStretch(int(record["from_step"]), record["threads"], record["sort_every"])
+                       for record in json.loads(handle.attrs["computed_as"])] if (
             "computed_as" in handle.attrs) else [ComputedStretch(0, None, None)]
         overlap_step, switch_step, production_dt = None, None, None
         if "production_dt" in handle.attrs:
             overlap_step = OverlapTimeStep(**json.loads(handle.attrs["overlap_step"]))
+            if rule_changed(config, overlap_step):
+                raise CheckpointError(f"{path}: its production step came from an earlier form of the overlap "
+                                      f"time-step rule (CHANGELOG); {remedy} (jamrheo sweep --recompute-stale)")
             switch_step = int(handle.attrs["switch_step"])
             production_dt = float(handle.attrs["production_dt"])
     simulation = _shear(config, _placed_system(config))

@@ -66,7 +66,11 @@ def overlap_time_step(config: RunConfig, transient_max_overlaps: NDArray[np.floa
         raise ValueError("transient: the overlap time step needs at least two transient samples; lengthen "
                          "transient or lower sample_every")
     second_half = transient_max_overlaps[transient_max_overlaps.size // 2:]
-    observed = float(np.max(second_half))
+    return step_for_observed_overlap(config, float(np.max(second_half)))
+
+
+def step_for_observed_overlap(config: RunConfig, observed: float) -> OverlapTimeStep:
+    """The production step of ``config`` when the largest transient overlap observed is ``observed`` [d]."""
     configured = config.time_step
     ceiling = OVERLAP_RULE_MAX_GROWTH * configured
     floor = configured / OVERLAP_RULE_MAX_SHRINK
@@ -78,6 +82,20 @@ def overlap_time_step(config: RunConfig, transient_max_overlaps: NDArray[np.floa
     wanted = config.time_step_at_overlap(set_overlap)
     bounded = min(max(wanted, floor), ceiling)
     return OverlapTimeStep(observed, set_overlap, bounded, bounded != wanted)
+
+
+def rule_changed(config: RunConfig, taken: OverlapTimeStep, adjustment: float = 0.0) -> bool:
+    """Whether today's rule, given the overlap ``taken`` was set from, sets another production step than the run
+    took: another δ_set or cap, or a step further from ``taken.dt`` than the relative ``adjustment``.
+
+    ``adjustment``: 0 for the wanted step a checkpoint keeps; 1 / (2 m) for the step a summary records, which
+    ``change_time_step`` adjusted (m: the transient's length in new steps). Such a run was computed by an earlier
+    form of the rule: its result is stale and its checkpoint cannot be continued, as for another physics version,
+    but only the points the change touches are (``campaign.store.job_state``).
+    """
+    today = step_for_observed_overlap(config, taken.observed_overlap)
+    return (today.set_overlap != taken.set_overlap or today.capped != taken.capped
+            or abs(taken.dt / today.dt - 1.0) > adjustment + 1e-12)
 
 
 def production_config(config: RunConfig, dt: float, switch_step: int) -> RunConfig:

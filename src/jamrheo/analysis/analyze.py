@@ -8,8 +8,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from jamrheo import io
 from jamrheo.analysis.collapse import (
     CollapseError,
@@ -182,23 +180,12 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
                     "quality as a reduced chi^2 with dof degrees of freedom (1: consistent with the error bars); "
                     "*_vs_paper_sigma: (ours - Table I) / sqrt(stat^2 + sys^2 + paper_err^2)",
     }
-    io.write_json(out_dir / "exponents.json", _finite_or_none(payload))
+    io.write_json(out_dir / "exponents.json", io.json_safe(payload))
     with io.atomic_path(out_dir / "exponents.csv") as temporary, open(temporary, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(CSV_COLUMNS))
         writer.writeheader()
         writer.writerows(results)
     return payload
-
-
-def _finite_or_none(value: Any) -> Any:
-    """JSON has no NaN: write null instead."""
-    if isinstance(value, dict):
-        return {key: _finite_or_none(inner) for key, inner in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite_or_none(inner) for inner in value]
-    if isinstance(value, float | np.floating) and not math.isfinite(value):
-        return None
-    return value
 
 
 def format_table(payload: dict[str, Any]) -> str:

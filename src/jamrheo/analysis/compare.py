@@ -55,6 +55,8 @@ def state_key(row: dict[str, Any]) -> StateKey:
         raise CollapseError(f"a row has no {missing} column") from None
     except (TypeError, ValueError) as error:
         raise CollapseError(f"a row's phi, rate or dim is not a number ({error})") from None
+    if not (math.isfinite(phi) and math.isfinite(rate)):  # an empty cell reads as NaN
+        raise CollapseError(f"a row's phi or rate is not a number (phi = {phi}, rate = {rate})")
     return (model_of(row), str(dynamics), dim, float(f"{phi:.{MATCH_DIGITS}g}"), float(f"{rate:.{MATCH_DIGITS}g}"))
 
 
@@ -231,9 +233,8 @@ def csv_number_cells(numbers: Sequence[float]) -> list[str]:
 
 
 def verdict_record(verdict: ObservableVerdict) -> dict[str, Any]:
-    """An observable's verdict as a JSON record, null for non-numbers (``io.json_number``)."""
-    return {name: io.json_number(value) if isinstance(value, float) else value
-            for name, value in vars(verdict).items()}
+    """An observable's verdict as a JSON record, null for non-numbers (``io.json_safe``)."""
+    return dict(io.json_safe(vars(verdict)))
 
 
 CSV_COLUMNS = ("model", "dynamics", "dim", "phi", "rate", "observable", "value_a", "error_a", "value_b", "error_b",
@@ -254,9 +255,9 @@ def write_comparison(comparison: Comparison, out_dir: Path, labels: tuple[str, s
                        point.z)
             writer.writerow([*point.key, point.observable, *csv_number_cells(numbers), point.marked])
     json_path = out_dir / "comparison.json"
-    io.write_json(json_path, {"labels": list(labels), "consistency_p": CONSISTENCY_P,
-                              "verdicts": [verdict_record(verdict) for verdict in comparison.verdicts],
-                              "only_a": comparison.only_a, "only_b": comparison.only_b})
+    io.write_json(json_path, io.json_safe({"labels": list(labels), "consistency_p": CONSISTENCY_P,
+                                           "verdicts": [verdict_record(verdict) for verdict in comparison.verdicts],
+                                           "only_a": comparison.only_a, "only_b": comparison.only_b}))
     return [csv_path, json_path, *comparison_figure(comparison, out_dir / "comparison", labels)]
 
 

@@ -242,13 +242,13 @@ def write_finite_size(result: FiniteSize, out_dir: Path) -> list[Path]:
         model, dynamics, dimension = size_verdict.system
         verdicts.append({"model": model, "dynamics": dynamics, "dim": dimension, "n": size_verdict.n,
                          "n_ref": size_verdict.n_ref, **fields})
-    io.write_json(json_path, {
+    io.write_json(json_path, io.json_safe({
         "consistency_p": CONSISTENCY_P,
         "verdicts": verdicts,
         "single_size": [list(key) for key in result.single_size],
         "below_largest": [{"point": list(key), "n_ref": n_ref, "largest": largest}
                           for key, n_ref, largest in result.below_largest],
-    })
+    }))
     return [csv_path, json_path, *finite_size_figure(result, out_dir / "finite_size")]
 
 

@@ -114,6 +114,22 @@ def _seed_marks(row: dict[str, Any], observable: str) -> list[str]:
 
 #: columns of one run that a combined row drops: they name the run, not the state point
 PER_RUN_COLUMNS = ("inputs.seed", "job_id")
+#: columns that say how a run was computed, not which point it is: where the runs differ, a combined row holds the
+#: JSON list of each run's value in the order of ``job_ids`` (a mean thread count or a union of records would say
+#: nothing)
+HOW_COMPUTED_COLUMNS = ("threads", "sort_every", "computed_as")
+
+
+def _json_value(value: Any) -> Any:
+    """One run's value of a HOW_COMPUTED_COLUMNS column as JSON: a JSON text parsed, NaN (no value) as null."""
+    if isinstance(value, str):
+        try:
+            return json.loads(value)
+        except ValueError:
+            return value
+    if isinstance(value, float) and value != value:
+        return None
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def _same(values: list[Any]) -> bool:
@@ -179,6 +195,8 @@ def combine_runs(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             column_values = [run.get(column, math.nan) for run in runs]
             if _same(column_values):
                 row[column] = column_values[0]
+            elif column in HOW_COMPUTED_COLUMNS:
+                row[column] = json.dumps([_json_value(value) for value in column_values])
             elif column.startswith("inputs."):
                 raise CollapseError(
                     f"results table: the runs of {key[0]} phi = {key[1]:g}, rate = {key[2]:g} differ in {column} "

@@ -35,7 +35,8 @@ from jamrheo.config import PHYSICS_VERSION, UNRECORDED_PHYSICS_VERSION, RunConfi
 SUMMARY = io.SUMMARY_FILE
 FAILURE = "failure.json"
 CHECKPOINT = io.CHECKPOINT_FILE
-#: Results of another physics version go here (in the job's directory) when ``--recompute-stale`` reruns a point.
+#: Stale results (of another physics version, or of an earlier overlap time-step rule) go here, in the job's
+#: directory, when ``--recompute-stale`` reruns a point.
 SUPERSEDED = "superseded"
 
 
@@ -91,6 +92,36 @@ def checkpoint_identity(path: Path) -> tuple[dict[str, Any], int]:
         stored = json.loads(handle.attrs["config"])
         version = int(handle.attrs.get("physics_version", UNRECORDED_PHYSICS_VERSION))
     return RunConfig(**stored).identity(), version
+
+
+#: Why a result or checkpoint of this physics version is stale all the same (``time_step.rule_changed``).
+RULE_CHANGED = ("its production step came from an earlier form of the overlap time-step rule (dt_rule = overlap; "
+                "CHANGELOG)")
+
+
+def summary_rule_changed(summary: dict[str, Any]) -> bool:
+    """Whether an overlap-rule run's recorded step is not the one today's rule sets from its recorded overlap."""
+    if summary.get("inputs", {}).get("dt_rule") != "overlap" or "dt_overlap_observed" not in summary:
+        return False
+    from jamrheo.time_step import OverlapTimeStep, rule_changed
+
+    taken = OverlapTimeStep(float(summary["dt_overlap_observed"]), float(summary["dt_overlap_set"]),
+                            float(summary["dt"]), bool(summary["dt_capped"]))
+    return rule_changed(RunConfig(**summary_identity(summary)), taken, 0.5 / int(summary["transient_steps"]))
+
+
+def checkpoint_rule_changed(path: Path) -> bool:
+    """Whether a checkpoint past its overlap-rule switch holds a step today's rule would not set."""
+    import h5py
+
+    from jamrheo.time_step import OverlapTimeStep, rule_changed
+
+    with h5py.File(path, "r") as handle:
+        if "overlap_step" not in handle.attrs:
+            return False
+        stored = json.loads(handle.attrs["config"])
+        taken = OverlapTimeStep(**json.loads(handle.attrs["overlap_step"]))
+    return rule_changed(RunConfig(**stored), taken)
 
 
 def _identity_key(identity: dict[str, Any]) -> str:
@@ -241,12 +272,15 @@ def job_state(directory: Path) -> tuple[PointState, str]:
     """The state of one job directory and a one-line detail; never raises for a damaged file."""
     if (directory / SUMMARY).exists():
         try:
-            version = summary_physics_version(read_summary(directory))
+            summary = read_summary(directory)
+            version = summary_physics_version(summary)
         except CorruptFile as error:
             return "failed", str(error)
         if version != PHYSICS_VERSION:
             return "stale", (f"computed by physics version {version}, this is {PHYSICS_VERSION}: left out of the "
                              "results; sweep --recompute-stale computes it again")
+        if summary_rule_changed(summary):
+            return "stale", f"{RULE_CHANGED}: left out of the results; sweep --recompute-stale computes it again"
         return "done", ""
     if lock_is_held(directory / RUNNING_LOCK):
         return "running", _running_detail(directory)
@@ -284,4 +318,6 @@ def _checkpoint_detail(path: Path) -> str:
         return f"{path} is unreadable: the sweep will fail the point; --retry-failed starts it again from scratch"
     if version != PHYSICS_VERSION:
         return f"checkpoint of physics version {version} (this is {PHYSICS_VERSION}): --recompute-stale discards it"
+    if checkpoint_rule_changed(path):
+        return f"checkpoint whose {RULE_CHANGED.removeprefix('its ')}: --recompute-stale discards it"
     return f"checkpoint at step {step}{numbering}"

@@ -32,6 +32,7 @@ from jamrheo.campaign.store import (
     Campaign,
     adopt_legacy_jobs,
     checkpoint_identity,
+    checkpoint_rule_changed,
     job_state,
     point_statuses,
     read_summary,
@@ -152,7 +153,7 @@ def sweep(
                     skipped_failed += 1
                     continue
                 _set_aside_for_retry(directory)
-            elif _checkpoint_is_stale(directory):  # a checkpoint of other physics cannot be continued
+            elif _checkpoint_is_stale(directory):  # a checkpoint of other physics or rule cannot be continued
                 if not recompute_stale:
                     skipped_stale += 1
                     continue
@@ -297,7 +298,8 @@ def _point_label(config: RunConfig) -> str:
 def _supersede(directory: Path) -> None:
     """Move a stale point's results out of the way (kept, not deleted) so that it is computed again."""
     version = summary_physics_version(read_summary(directory))
-    target = directory / SUPERSEDED / f"physics-v{version}"
+    # stale at this physics version: its step came from an earlier form of the overlap rule (job_state)
+    target = directory / SUPERSEDED / (f"physics-v{version}" if version != PHYSICS_VERSION else "earlier-dt-rule")
     target.mkdir(parents=True, exist_ok=True)
     for name in (SUMMARY, "timeseries.h5", "trajectory.gsd", CHECKPOINT, FAILURE):
         if (directory / name).exists():
@@ -316,7 +318,8 @@ def _checkpoint_is_stale(directory: Path) -> bool:
     if not (directory / CHECKPOINT).exists():
         return False
     try:
-        return checkpoint_identity(directory / CHECKPOINT)[1] != PHYSICS_VERSION
+        return (checkpoint_identity(directory / CHECKPOINT)[1] != PHYSICS_VERSION
+                or checkpoint_rule_changed(directory / CHECKPOINT))
     except (OSError, KeyError, ValueError):
         return False
 

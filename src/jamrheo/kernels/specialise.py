@@ -20,8 +20,8 @@ def recompile(kernel, name, *, parallel=False, **rebound):
     values of its globals. A name in ``rebound`` that the source does not use is refused (a misspelt binding would
     otherwise compile the default silently). The other globals are those of the kernel's module as they stand when
     this is called, so call it after the module has defined what the kernel uses. A dispatcher's own compile
-    options (``inline``, ``fastmath``, ``boundscheck``, ...) carry over to the twin; ``cache`` and ``parallel`` are
-    those given here.
+    options (``inline``, ``fastmath``, ``boundscheck``, ...) carry over to the twin, ``parallel`` is the one given
+    here and ``cache`` always on; ``locals`` typing (a dispatcher attribute of its own) does not carry over.
     """
     source = getattr(kernel, "py_func", kernel)
     unused = sorted(set(rebound) - set(source.__code__.co_names))

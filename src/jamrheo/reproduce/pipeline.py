@@ -447,7 +447,7 @@ def analyze_and_report(
                + exponent_markdown(payload["exponents"]) if payload else "")
     with io.atomic_path(out_dir / "claims.md") as temporary:
         temporary.write_text(claims_markdown(claims, header, table_i))
-    io.write_json(out_dir / "claims.json", {"preset": preset.name, "claims": _json_safe(claims_json(claims))})
+    io.write_json(out_dir / "claims.json", {"preset": preset.name, "claims": io.json_safe(claims_json(claims))})
     drawn = [path for figure in figures for path in (figure.png, figure.pdf)]
     drawn += [path for png, _, _ in beyond for path in (png, png.with_suffix(".pdf"))]
     return claims, report, analysis_error, computed, drawn
@@ -486,16 +486,6 @@ def _rheology_figures(rows: list[dict[str, Any]], campaign: Any, phi_j: float, f
     return drawn
 
 
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {key: _json_safe(inner) for key, inner in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(inner) for inner in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 # --- the command -----------------------------------------------------------------------------------------------------
 
 def _load_state(out_dir: Path) -> dict[str, Any]:
@@ -521,7 +511,7 @@ def sweep_wall_time(sessions: list[dict[str, Any]]) -> str:
     total = sum(float(entry.get("sweep_wall_seconds", 0.0)) for entry in sessions)
     unrecorded = sum("sweep_wall_seconds" not in entry for entry in sessions)
     interrupted = sum(bool(entry.get("interrupted")) for entry in sessions)
-    stopped = sum(bool(entry.get("stopped_early")) for entry in sessions) - interrupted
+    stopped = sum(bool(entry.get("stopped_early")) and not entry.get("interrupted") for entry in sessions)
     text = f"{_duration(last)} this session, {_duration(total)} in all ({len(sessions)} session(s)"
     if interrupted:
         text += f"; {interrupted} interrupted (Ctrl-C), counted in full"
@@ -571,8 +561,7 @@ def run_reproduction(plan: ReproducePlan, progress: bool = True) -> ReproduceRes
         try:
             report = sweep(campaign, plan.scheduler, plan.workers, plan.retry_failed, progress=False)
         except KeyboardInterrupt:  # Ctrl-C: the sitting's time is known to the end, unlike a kill from outside
-            bar.stop()
-            record_elapsed(interrupted=True)
+            record_elapsed(interrupted=True)  # first: a second Ctrl-C while the progress thread stops loses nothing
             raise
         finally:
             bar.stop()

@@ -22,6 +22,20 @@ def physics(summary):
     return {key: value for key, value in summary.items() if key not in TIMING_FIELDS}
 
 
+def killed_at_the_switch(config, checkpoint, monkeypatch):
+    """Run ``config`` until it is killed right at the end of its transient: it leaves a checkpoint from inside the
+    transient, before the change of step."""
+    import jamrheo.run as run_module
+
+    def killed(*_args):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as patch:
+        patch.setattr(run_module, "_switch_time_step", killed)
+        with pytest.raises(KeyboardInterrupt):
+            simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+
+
 @pytest.fixture(scope="module")
 def hertz_pair():
     reference = simulate_state_point(RunConfig(**{**HERTZ, "dt_rule": "reference"}), progress=False)
@@ -109,16 +123,7 @@ def test_resume_before_and_after_the_change_of_step_is_bit_for_bit(tmp_path, her
     _, uninterrupted = hertz_pair
     config = RunConfig(**HERTZ)
     checkpoint = tmp_path / "checkpoint.h5"
-    # a run killed right at the end of its transient leaves a checkpoint from inside the transient
-    import jamrheo.run as run_module
-
-    def killed(*_args):
-        raise KeyboardInterrupt
-
-    with monkeypatch.context() as patch:
-        patch.setattr(run_module, "_switch_time_step", killed)
-        with pytest.raises(KeyboardInterrupt):
-            simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+    killed_at_the_switch(config, checkpoint, monkeypatch)
     saved = load_checkpoint(checkpoint, config)
     assert saved.switch_step is None and 0 < saved.simulation.step < config.transient_steps
     resumed = simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
@@ -238,18 +243,9 @@ def test_results_and_checkpoints_of_an_earlier_form_of_the_rule_are_stale(tmp_pa
 def test_records_of_how_the_transient_was_computed_are_renumbered_at_the_switch(tmp_path, monkeypatch):
     """A run stopped in its transient and resumed with another storage order: the record opened there is moved to
     the production's step count with the samples."""
-    import jamrheo.run as run_module
-
     config = RunConfig(**HERTZ)
     checkpoint = tmp_path / "checkpoint.h5"
-
-    def killed(*_args):
-        raise KeyboardInterrupt
-
-    with monkeypatch.context() as patch:
-        patch.setattr(run_module, "_switch_time_step", killed)
-        with pytest.raises(KeyboardInterrupt):
-            simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+    killed_at_the_switch(config, checkpoint, monkeypatch)
     saved_step = load_checkpoint(checkpoint, config).simulation.step
     resumed = simulate_state_point(config.model_copy(update={"sort_every": 50}), progress=False,
                                    checkpoint=checkpoint, checkpoint_seconds=1e9).summary

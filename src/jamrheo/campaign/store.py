@@ -100,28 +100,36 @@ RULE_CHANGED = ("its production step came from an earlier form of the overlap ti
 
 
 def summary_rule_changed(summary: dict[str, Any]) -> bool:
-    """Whether an overlap-rule run's recorded step is not the one today's rule sets from its recorded overlap."""
+    """Whether an overlap-rule run's recorded step is not the one today's rule sets from its recorded overlap
+    (False when the summary lacks what it takes to tell: a damaged summary is reported where it is read)."""
     if summary.get("inputs", {}).get("dt_rule") != "overlap" or "dt_overlap_observed" not in summary:
         return False
     from jamrheo.time_step import OverlapTimeStep, rule_changed
 
-    taken = OverlapTimeStep(float(summary["dt_overlap_observed"]), float(summary["dt_overlap_set"]),
-                            float(summary["dt"]), bool(summary["dt_capped"]))
-    return rule_changed(RunConfig(**summary_identity(summary)), taken, 0.5 / int(summary["transient_steps"]))
+    try:
+        taken = OverlapTimeStep(float(summary["dt_overlap_observed"]), float(summary["dt_overlap_set"]),
+                                float(summary["dt"]), bool(summary["dt_capped"]))
+        return rule_changed(RunConfig(**summary_identity(summary)), taken, 0.5 / int(summary["transient_steps"]))
+    except (KeyError, TypeError, ValueError, ZeroDivisionError):  # pydantic's ValidationError is a ValueError
+        return False
 
 
 def checkpoint_rule_changed(path: Path) -> bool:
-    """Whether a checkpoint past its overlap-rule switch holds a step today's rule would not set."""
+    """Whether a checkpoint past its overlap-rule switch holds a step today's rule would not set (False for an
+    unreadable one: loading it reports the damage)."""
     import h5py
 
     from jamrheo.time_step import OverlapTimeStep, rule_changed
 
-    with h5py.File(path, "r") as handle:
-        if "overlap_step" not in handle.attrs:
-            return False
-        stored = json.loads(handle.attrs["config"])
-        taken = OverlapTimeStep(**json.loads(handle.attrs["overlap_step"]))
-    return rule_changed(RunConfig(**stored), taken)
+    try:
+        with h5py.File(path, "r") as handle:
+            if "overlap_step" not in handle.attrs:
+                return False
+            stored = json.loads(handle.attrs["config"])
+            taken = OverlapTimeStep(**json.loads(handle.attrs["overlap_step"]))
+        return rule_changed(RunConfig(**stored), taken)
+    except (OSError, KeyError, TypeError, ValueError):
+        return False
 
 
 def _identity_key(identity: dict[str, Any]) -> str:

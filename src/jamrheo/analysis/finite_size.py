@@ -255,7 +255,9 @@ def write_finite_size(result: FiniteSize, out_dir: Path) -> list[Path]:
 def finite_size_figure(result: FiniteSize, target: Path) -> list[Path]:
     """O(N) / O(N_ref) with its error against N (log axis), a row per (model, dynamics, dimension) and a column per
     observable; a colour per φ, a marker per γ, open symbols for marked points, a line through each point's sizes
-    ending at its reference (a black cross at ratio 1); each panel's title holds its verdicts."""
+    ending at its reference (a black cross at ratio 1); each panel's title holds its verdicts, one line each."""
+    from matplotlib import ticker
+
     from jamrheo.analysis.plots import _pyplot, _save
 
     plt = _pyplot()
@@ -288,12 +290,16 @@ def finite_size_figure(result: FiniteSize, target: Path) -> list[Path]:
                 axis.plot(members[0].n_ref, 1.0, "+", color="black", markersize=8)
             axis.axhline(1.0, color="grey", lw=0.8)
             axis.set_xscale("log")
+            # ticks at the sizes run, not at every power of ten's multiples, which overprint one another
+            sizes_run = sorted({pair.n for pair in result.pairs} | {pair.n_ref for pair in result.pairs})
+            axis.set_xticks(sizes_run, [str(size) for size in sizes_run])
+            axis.xaxis.set_minor_locator(ticker.NullLocator())
             axis.set_xlabel("N")
             axis.set_ylabel(f"{observable}: O(N) / O(N_ref)")
             titles = [f"N = {v.n} → {v.n_ref}: χ² p = {v.verdict.p_value:.2g}, mean {v.verdict.mean_ratio:.3f} ± "
                       f"{v.verdict.mean_ratio_err:.3f}" for v in result.verdicts
                       if (v.system, v.verdict.observable) == (system, observable) and v.verdict.points]
-            axis.set_title(f"{_system_text(system)}; " + "; ".join(titles), fontsize=7)
+            axis.set_title("\n".join([_system_text(system), *titles]), fontsize=7)  # a line each: they fit
             if column == 0:
                 axis.legend(fontsize=6)
     figure.tight_layout()

@@ -232,11 +232,6 @@ def csv_number_cells(numbers: Sequence[float]) -> list[str]:
     return [repr(number) if math.isfinite(number) else "" for number in numbers]
 
 
-def verdict_record(verdict: ObservableVerdict) -> dict[str, Any]:
-    """An observable's verdict as a JSON record, null for non-numbers (``io.json_safe``)."""
-    return dict(io.json_safe(vars(verdict)))
-
-
 CSV_COLUMNS = ("model", "dynamics", "dim", "phi", "rate", "observable", "value_a", "error_a", "value_b", "error_b",
                "ratio", "ratio_err", "z", "marked")
 
@@ -256,7 +251,7 @@ def write_comparison(comparison: Comparison, out_dir: Path, labels: tuple[str, s
             writer.writerow([*point.key, point.observable, *csv_number_cells(numbers), point.marked])
     json_path = out_dir / "comparison.json"
     io.write_json(json_path, io.json_safe({"labels": list(labels), "consistency_p": CONSISTENCY_P,
-                                           "verdicts": [verdict_record(verdict) for verdict in comparison.verdicts],
+                                           "verdicts": [vars(verdict) for verdict in comparison.verdicts],
                                            "only_a": comparison.only_a, "only_b": comparison.only_b}))
     return [csv_path, json_path, *comparison_figure(comparison, out_dir / "comparison", labels)]
 

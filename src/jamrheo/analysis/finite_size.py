@@ -38,7 +38,6 @@ from jamrheo.analysis.compare import (
     is_marked,
     observable_verdict,
     state_key,
-    verdict_record,
     verdict_text,
 )
 from jamrheo.analysis.table import OBSERVABLES
@@ -238,10 +237,9 @@ def write_finite_size(result: FiniteSize, out_dir: Path) -> list[Path]:
     json_path = out_dir / "finite_size.json"
     verdicts = []
     for size_verdict in result.verdicts:
-        fields = verdict_record(size_verdict.verdict)
         model, dynamics, dimension = size_verdict.system
         verdicts.append({"model": model, "dynamics": dynamics, "dim": dimension, "n": size_verdict.n,
-                         "n_ref": size_verdict.n_ref, **fields})
+                         "n_ref": size_verdict.n_ref, **vars(size_verdict.verdict)})
     io.write_json(json_path, io.json_safe({
         "consistency_p": CONSISTENCY_P,
         "verdicts": verdicts,

@@ -8,6 +8,8 @@ import pytest
 
 import jamrheo.config
 from jamrheo.campaign import load_campaign, point_statuses
+from jamrheo.campaign.store import job_state, read_checkpoint_header
+from jamrheo.campaign.sweep import _checkpoint_is_stale
 from jamrheo.config import PHYSICS_VERSION, RunConfig
 from jamrheo.run import TIMING_FIELDS, load_checkpoint, simulate_state_point
 from tiny_campaigns import TWO_POINTS, run_cli
@@ -48,11 +50,19 @@ def test_a_changed_code_default_is_another_identity_and_its_checkpoint_is_refuse
 
 def test_a_checkpoint_of_another_physics_version_is_refused_with_what_to_do(tmp_path):
     checkpoint = checkpoint_of(CONFIG, tmp_path / "checkpoint.h5")
+    header = read_checkpoint_header(checkpoint)
+    assert not header.stale and job_state(tmp_path) == ("pending", f"checkpoint at step {header.step}")
     with h5py.File(checkpoint, "r+") as handle:
         assert int(handle.attrs["physics_version"]) == PHYSICS_VERSION
+        assert int(handle.attrs["step"]) == header.step
         handle.attrs["physics_version"] = PHYSICS_VERSION + 1
     with pytest.raises(ValueError, match=f"physics version {PHYSICS_VERSION + 1}.*--recompute-stale"):
         load_checkpoint(checkpoint, CONFIG)
+    assert read_checkpoint_header(checkpoint).stale and _checkpoint_is_stale(tmp_path)
+    assert job_state(tmp_path) == ("pending", f"checkpoint of physics version {PHYSICS_VERSION + 1} (this is "
+                                   f"{PHYSICS_VERSION}): --recompute-stale discards it")
+    checkpoint.write_bytes(b"not HDF5")
+    assert "is unreadable" in job_state(tmp_path)[1] and not _checkpoint_is_stale(tmp_path)
 
 
 def test_a_format_2_checkpoint_of_unresolved_parameters_still_resumes_bit_for_bit(tmp_path):

@@ -114,21 +114,50 @@ def summary_rule_changed(summary: dict[str, Any]) -> bool:
         return False
 
 
-def checkpoint_rule_changed(path: Path) -> bool:
-    """Whether a checkpoint past its overlap-rule switch holds a step today's rule would not set (False for an
-    unreadable one: loading it reports the damage)."""
+@dataclass(frozen=True)
+class CheckpointHeader:
+    """What ``status`` and ``sweep`` need of a checkpoint, read in one opening of the file."""
+
+    step: int
+    physics_version: int
+    #: the step count is in production's step numbering (the run passed its overlap-rule switch)
+    production_numbering: bool
+    #: it holds an overlap-rule step that today's rule would not set (``time_step.rule_changed``)
+    rule_changed: bool
+
+    @property
+    def stale(self) -> bool:
+        """It cannot be continued: other physics, or an earlier overlap rule."""
+        return self.physics_version != PHYSICS_VERSION or self.rule_changed
+
+
+def read_checkpoint_header(path: Path) -> CheckpointHeader:
+    """The header of a checkpoint; OSError, KeyError or ValueError for an unreadable one (a stored overlap step
+    or configuration that cannot be read back counts as no rule change: loading the checkpoint reports it)."""
     import h5py
 
     from jamrheo.time_step import OverlapTimeStep, rule_changed
 
+    with h5py.File(path, "r") as handle:
+        attributes = dict(handle.attrs)
+    changed = False
+    if "overlap_step" in attributes:
+        try:
+            taken = OverlapTimeStep(**json.loads(attributes["overlap_step"]))
+            changed = rule_changed(RunConfig(**json.loads(attributes["config"])), taken)
+        except (KeyError, TypeError, ValueError):  # pydantic's ValidationError is a ValueError
+            changed = False
+    return CheckpointHeader(step=int(attributes["step"]),
+                            physics_version=int(attributes.get("physics_version", UNRECORDED_PHYSICS_VERSION)),
+                            production_numbering="production_dt" in attributes, rule_changed=changed)
+
+
+def checkpoint_rule_changed(path: Path) -> bool:
+    """Whether a checkpoint past its overlap-rule switch holds a step today's rule would not set (False for an
+    unreadable one: loading it reports the damage)."""
     try:
-        with h5py.File(path, "r") as handle:
-            if "overlap_step" not in handle.attrs:
-                return False
-            stored = json.loads(handle.attrs["config"])
-            taken = OverlapTimeStep(**json.loads(handle.attrs["overlap_step"]))
-        return rule_changed(RunConfig(**stored), taken)
-    except (OSError, KeyError, TypeError, ValueError):
+        return read_checkpoint_header(path).rule_changed
+    except (OSError, KeyError, ValueError):
         return False
 
 
@@ -315,17 +344,14 @@ def _running_detail(directory: Path) -> str:
 
 
 def _checkpoint_detail(path: Path) -> str:
-    import h5py
-
     try:
-        with h5py.File(path, "r") as handle:
-            step = int(handle.attrs["step"])
-            version = int(handle.attrs.get("physics_version", UNRECORDED_PHYSICS_VERSION))
-            numbering = " (in production's step numbering)" if "production_dt" in handle.attrs else ""
+        header = read_checkpoint_header(path)
     except (OSError, KeyError, ValueError):
         return f"{path} is unreadable: the sweep will fail the point; --retry-failed starts it again from scratch"
-    if version != PHYSICS_VERSION:
-        return f"checkpoint of physics version {version} (this is {PHYSICS_VERSION}): --recompute-stale discards it"
-    if checkpoint_rule_changed(path):
+    if header.physics_version != PHYSICS_VERSION:
+        return (f"checkpoint of physics version {header.physics_version} (this is {PHYSICS_VERSION}): "
+                "--recompute-stale discards it")
+    if header.rule_changed:
         return f"checkpoint whose {RULE_CHANGED.removeprefix('its ')}: --recompute-stale discards it"
-    return f"checkpoint at step {step}{numbering}"
+    numbering = " (in production's step numbering)" if header.production_numbering else ""
+    return f"checkpoint at step {header.step}{numbering}"

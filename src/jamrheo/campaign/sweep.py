@@ -31,10 +31,9 @@ from jamrheo.campaign.store import (
     SUPERSEDED,
     Campaign,
     adopt_legacy_jobs,
-    checkpoint_identity,
-    checkpoint_rule_changed,
     job_state,
     point_statuses,
+    read_checkpoint_header,
     read_summary,
     summary_physics_version,
 )
@@ -318,8 +317,7 @@ def _checkpoint_is_stale(directory: Path) -> bool:
     if not (directory / CHECKPOINT).exists():
         return False
     try:
-        return (checkpoint_identity(directory / CHECKPOINT)[1] != PHYSICS_VERSION
-                or checkpoint_rule_changed(directory / CHECKPOINT))
+        return read_checkpoint_header(directory / CHECKPOINT).stale
     except (OSError, KeyError, ValueError):
         return False
 

@@ -25,10 +25,12 @@ def test_every_size_is_set_against_the_largest_with_the_ratio_and_z_of_independe
     rows_small = [{"model": "linear", "phi": 0.64, "rate": 1e-3, "n": 500, "shear_stress": 0.9,
                    "shear_stress_err": 0.03, "shear_stress_marks": "unconverged"}]
     rows_large = [{"model": "linear", "phi": 0.64, "rate": 1e-3, "inputs.n": 8000, "shear_stress": 1.0,
-                   "shear_stress_err": 0.04, "shear_stress_marks": ""}]
+                   "shear_stress_err": 0.04, "shear_stress_marks": "", "n_seeds": 3}]
     result = finite_size([rows_small, rows_large], observables=("shear_stress",))
     (pair,) = result.pairs
     assert (pair.n, pair.n_ref) == (500, 8000)
+    assert (pair.seeds, pair.seeds_ref) == (1, 3)  # a row without n_seeds is one run
+    assert " 1/3 " in format_finite_size(result)
     point = pair.comparison
     assert point.ratio == pytest.approx(0.9)
     assert point.ratio_err == pytest.approx(0.9 * math.hypot(0.03 / 0.9, 0.04 / 1.0))
@@ -99,6 +101,7 @@ def test_the_command_writes_the_table_verdicts_and_figure_and_refuses_one_source
     with open(out / "finite_size.csv", newline="") as handle:
         written = list(csv.DictReader(handle))
     assert len(written) == 2 * 6 * 3 and {(row["n"], row["n_ref"]) for row in written} == {("1000", "8000")}
+    assert {(row["n_seeds"], row["n_seeds_ref"]) for row in written} == {("1", "1")}
     first = written[0]
     value, value_ref = float(first["value"]), float(first["value_ref"])
     assert float(first["ratio"]) == pytest.approx(value / value_ref)

@@ -72,6 +72,9 @@ class SizePair:
     n: int
     n_ref: int
     comparison: PointComparison
+    #: independent runs (seeds) combined in the value at ``n`` and at ``n_ref`` (a table's ``n_seeds``; 1 without)
+    seeds: int = 1
+    seeds_ref: int = 1
 
     @property
     def key(self) -> StateKey:
@@ -125,6 +128,14 @@ def _by_state_and_size(tables: Sequence[tuple[str, Sequence[dict[str, Any]]]]
     return points
 
 
+def seeds_of(row: dict[str, Any]) -> int:
+    """The seeds combined in a results-table row: its ``n_seeds`` (a combined table), else 1 (one run)."""
+    value = row.get("n_seeds")
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value < 1:
+        return 1
+    return int(value)
+
+
 def _value_and_error(row: dict[str, Any], observable: str, key: StateKey, n: int) -> tuple[float, float]:
     """The observable and its error as floats (NaN where a cell is empty or not a number)."""
     if observable not in row or f"{observable}_err" not in row:
@@ -168,7 +179,8 @@ def finite_size(tables: Sequence[Sequence[dict[str, Any]] | tuple[str, Sequence[
                 value, error = _value_and_error(sizes[n], observable, key, n)
                 marked = is_marked(sizes[n_ref], observable) or is_marked(sizes[n], observable)
                 pairs.append(SizePair(n, n_ref, PointComparison(key, observable, reference, reference_err, value,
-                                                                error, marked)))
+                                                                error, marked),
+                                      seeds_of(sizes[n]), seeds_of(sizes[n_ref])))
     if not pairs:
         raise CollapseError("no state point (model, dynamics, dim, phi, rate) is held at two system sizes")
     verdicts = []
@@ -187,15 +199,17 @@ def _system_text(system: System) -> str:
 
 
 def format_finite_size(result: FiniteSize) -> str:
-    """One line per point, observable and size, then the verdicts and what was not compared."""
+    """One line per point, observable and size (seeds: those combined at N / at N_ref), then the verdicts and what
+    was not compared."""
     lines = [f"{'model':<7} {'dyn':<10} {'dim':>3} {'phi':>7} {'rate':>9} {'observable':<13} {'N':>6} {'N_ref':>6} "
-             f"{'O(N)':>22} {'O(N_ref)':>22} {'O(N)/O(N_ref)':>17} {'z':>6}"]
+             f"{'seeds':>5} {'O(N)':>22} {'O(N_ref)':>22} {'O(N)/O(N_ref)':>17} {'z':>6}"]
     for pair in result.pairs:
         point = pair.comparison
         model, dynamics, dimension, phi, rate = point.key
+        seeds = f"{pair.seeds}/{pair.seeds_ref}"
         lines.append(
             f"{model:<7} {dynamics:<10} {dimension:>3} {phi:>7.4g} {rate:>9.3g} {point.observable:<13} {pair.n:>6} "
-            f"{pair.n_ref:>6} {point.value_b:>11.4g} ± {point.error_b:<8.2g} {point.value_a:>11.4g} ± "
+            f"{pair.n_ref:>6} {seeds:>5} {point.value_b:>11.4g} ± {point.error_b:<8.2g} {point.value_a:>11.4g} ± "
             f"{point.error_a:<8.2g} {point.ratio:>7.4f} ± {point.ratio_err:<7.4f} {point.z:>+6.2f}"
             + (" marked" if point.marked else ""))
     lines.append("")
@@ -216,7 +230,7 @@ def format_finite_size(result: FiniteSize) -> str:
 
 
 CSV_COLUMNS = ("model", "dynamics", "dim", "phi", "rate", "observable", "n", "n_ref", "value", "error",
-               "value_ref", "error_ref", "ratio", "ratio_err", "z", "marked")
+               "value_ref", "error_ref", "ratio", "ratio_err", "z", "marked", "n_seeds", "n_seeds_ref")
 
 
 def write_finite_size(result: FiniteSize, out_dir: Path) -> list[Path]:
@@ -233,7 +247,7 @@ def write_finite_size(result: FiniteSize, out_dir: Path) -> list[Path]:
             numbers = (point.value_b, point.error_b, point.value_a, point.error_a, point.ratio, point.ratio_err,
                        point.z)
             writer.writerow([*point.key, point.observable, pair.n, pair.n_ref, *csv_number_cells(numbers),
-                             point.marked])
+                             point.marked, pair.seeds, pair.seeds_ref])
     json_path = out_dir / "finite_size.json"
     verdicts = []
     for size_verdict in result.verdicts:

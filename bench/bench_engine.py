@@ -39,6 +39,7 @@ import time
 from pathlib import Path
 
 from jamrheo import ContactModel, ShearSimulation, bidisperse_system, relax_overlaps
+from jamrheo.config import box_lengths
 from jamrheo.io import positions_in_tilted_box
 
 PHI = 0.64
@@ -74,14 +75,15 @@ def time_jamrheo(simulation: ShearSimulation, steps: int) -> tuple[float, float]
 
 def with_threads(simulation: ShearSimulation, threads: int, skin: float | None = None) -> ShearSimulation:
     """A copy of ``simulation``'s state that advances on ``threads`` threads; with ``skin``, the copy's neighbour
-    list is built anew for that skin (as every skin's is, so that none starts with a list aged by the pre-shear)."""
+    list is built anew for that skin (as every skin's is, so that none starts with a list aged by the pre-shear).
+    Either way the copy keeps ``simulation``'s storage-order period ``sort_every``."""
     if skin is None:
         clone = copy.deepcopy(simulation)
         clone.threads = threads
         return clone
     return ShearSimulation(copy.deepcopy(simulation.system), simulation.model, simulation.shear_rate,
                            simulation.dt, skin, velocities=simulation.peculiar_velocities.copy(),
-                           step=simulation.step, threads=threads)
+                           step=simulation.step, threads=threads, sort_every=simulation.sort_every)
 
 
 def write_lammps_data(path: Path, simulation: ShearSimulation) -> None:
@@ -177,6 +179,11 @@ def main() -> None:
     skins = sorted(set(arguments.skins))
     if min(skins) <= 0.0:
         parser.error(f"--skins: each skin must be > 0 (got {min(skins)})")
+    # refused here, before any timing, rather than by the engine (engine.check_skin) at the smallest size's turn
+    shortest = min(box_lengths(min(arguments.sizes), PHI, (1.0, 0.7), 0.5, (1.0, 1.0, 1.0), 3))
+    if max(skins) > 0.5 * shortest - 1.0:
+        parser.error(f"--skins: at N = {min(arguments.sizes)} a skin must be at most {0.5 * shortest - 1.0:.3g} d "
+                     f"for a unique minimum image (got {max(skins)})")
     print(f"linear, phi={PHI}, rate={RATE}, dt={DT}, skins={skins}; medians of {arguments.repeats} alternating runs; "
           f"cores available: {len(os.sched_getaffinity(0))}")
     header = (f"{'N':>7} {'cores':>5} {'steps':>6} {'skin jam':>8} {'jamrheo st/s':>13} {'skin lmp':>8} "

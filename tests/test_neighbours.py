@@ -144,3 +144,19 @@ def test_recompile_keeps_the_kernels_own_compile_options():
     twin = recompile(contacts.overlap_power_hertz, "overlap_power_hertz_twin_never_called", parallel=False)
     assert twin.targetoptions["inline"] == "always" == contacts.overlap_power_hertz.targetoptions["inline"]
     assert twin.targetoptions["parallel"] is False and threaded.sllod_advance.targetoptions["parallel"] is True
+
+
+@pytest.mark.parametrize("dimension", [3, 2])
+def test_the_engine_refuses_a_skin_beyond_the_unique_minimum_image(dimension):
+    """A pair within the list's reach (largest diameter + skin) must have one minimum image: skin <= L/2 - d_max."""
+    diameters = (1.0, 0.7) if dimension == 3 else (1.0, 1.0 / 1.4)
+    system = bidisperse_system(60, 0.5, 1, diameters=diameters, dimension=dimension)
+    model = ContactModel.preset("linear")
+    shortest = system.box.min() if dimension == 3 else system.box[1:].min()
+    largest_allowed = 0.5 * shortest - 1.0
+    ShearSimulation(system, model, 1e-3, 0.002, 0.99 * largest_allowed)
+    with pytest.raises(ValueError, match=r"skin: must be at most half the shortest box length"):
+        ShearSimulation(system, model, 1e-3, 0.002, 1.01 * largest_allowed)
+    for bad in (0.0, -0.1, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"skin: must be a number > 0"):
+            ShearSimulation(system, model, 1e-3, 0.002, bad)

@@ -184,6 +184,19 @@ def check_threads(threads: int) -> None:
                          f"NUMBA_NUM_THREADS) (got {threads})")
 
 
+def check_skin(skin: float, system: ParticleSystem) -> None:
+    """Refuse a Verlet skin that is not a positive number, or so large that a pair within the list's reach
+    (largest diameter + skin) has more than one minimum image (ValueError naming ``skin`` and its range)."""
+    if not (math.isfinite(skin) and skin > 0.0):
+        raise ValueError(f"skin: must be a number > 0 [d] (got {skin})")
+    # a 2D box has no x extent to speak of (RunConfig's rule, here for callers that build a simulation directly)
+    shortest = float(np.min(system.box if system.dimension == 3 else system.box[1:]))
+    largest_allowed = 0.5 * shortest - float(np.max(system.diameters))
+    if skin > largest_allowed:
+        raise ValueError(f"skin: must be at most half the shortest box length ({shortest:.4g} d) minus the largest "
+                         f"diameter, {largest_allowed:.4g} d, for a unique minimum image (got {skin})")
+
+
 @dataclass
 class ShearSimulation:
     """Shear of a particle system under Lees–Edwards boundaries: SLLOD (inertial) or overdamped dynamics.
@@ -235,6 +248,7 @@ class ShearSimulation:
             raise ValueError("model: overdamped dynamics has no pair dashpot; give a model with damping 0 "
                              f"(got {self.model.damping}); the drag is ζ_b = drag")
         check_threads(self.threads)
+        check_skin(self.skin, self.system)
         if self.sort_every is None:
             self.sort_every = default_sort_every(self.system.n)
         check_sort_every(self.sort_every)

@@ -39,7 +39,7 @@ import time
 from pathlib import Path
 
 from jamrheo import ContactModel, ShearSimulation, bidisperse_system, relax_overlaps
-from jamrheo.config import box_lengths
+from jamrheo.engine import check_skin
 from jamrheo.io import positions_in_tilted_box
 
 PHI = 0.64
@@ -179,11 +179,10 @@ def main() -> None:
     skins = sorted(set(arguments.skins))
     if min(skins) <= 0.0:
         parser.error(f"--skins: each skin must be > 0 (got {min(skins)})")
-    # refused here, before any timing, rather than by the engine (engine.check_skin) at the smallest size's turn
-    shortest = min(box_lengths(min(arguments.sizes), PHI, (1.0, 0.7), 0.5, (1.0, 1.0, 1.0), 3))
-    if max(skins) > 0.5 * shortest - 1.0:
-        parser.error(f"--skins: at N = {min(arguments.sizes)} a skin must be at most {0.5 * shortest - 1.0:.3g} d "
-                     f"for a unique minimum image (got {max(skins)})")
+    try:  # refused here, before any timing, rather than by the engine at the smallest size's turn
+        check_skin(max(skins), bidisperse_system(min(arguments.sizes), PHI, arguments.seed))
+    except ValueError as error:
+        parser.error(f"--skins at N = {min(arguments.sizes)}: {error}")
     print(f"linear, phi={PHI}, rate={RATE}, dt={DT}, skins={skins}; medians of {arguments.repeats} alternating runs; "
           f"cores available: {len(os.sched_getaffinity(0))}")
     header = (f"{'N':>7} {'cores':>5} {'steps':>6} {'skin jam':>8} {'jamrheo st/s':>13} {'skin lmp':>8} "

@@ -94,14 +94,14 @@ def test_the_command_writes_the_table_verdicts_and_figure_and_refuses_one_source
     rng = np.random.default_rng(6)
     small, large = tmp_path / "n1000.csv", tmp_path / "n8000.csv"
     write_csv(small, table(rng, 1000))
-    write_csv(large, table(rng, 8000))
+    write_csv(large, [{**row, "n_seeds": 3} for row in table(rng, 8000)])
     out = tmp_path / "finite"
     assert main(["finite-size", str(small), str(large), "--out", str(out)]) == 0
     assert "N = 1000 against N = 8000" in capsys.readouterr().out
     with open(out / "finite_size.csv", newline="") as handle:
         written = list(csv.DictReader(handle))
     assert len(written) == 2 * 6 * 3 and {(row["n"], row["n_ref"]) for row in written} == {("1000", "8000")}
-    assert {(row["n_seeds"], row["n_seeds_ref"]) for row in written} == {("1", "1")}
+    assert {(row["n_seeds"], row["n_seeds_ref"]) for row in written} == {("1", "3")}
     first = written[0]
     value, value_ref = float(first["value"]), float(first["value_ref"])
     assert float(first["ratio"]) == pytest.approx(value / value_ref)

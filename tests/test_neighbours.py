@@ -155,7 +155,7 @@ def test_the_engine_refuses_a_skin_beyond_the_unique_minimum_image(dimension):
     shortest = system.box.min() if dimension == 3 else system.box[1:].min()
     largest_allowed = 0.5 * shortest - 1.0
     ShearSimulation(system, model, 1e-3, 0.002, 0.99 * largest_allowed)
-    with pytest.raises(ValueError, match=r"skin: must be at most half the shortest box length"):
+    with pytest.raises(ValueError, match=r"skin: must be at most L/2 - d_max"):
         ShearSimulation(system, model, 1e-3, 0.002, 1.01 * largest_allowed)
     for bad in (0.0, -0.1, float("nan"), float("inf")):
         with pytest.raises(ValueError, match=r"skin: must be a number > 0"):

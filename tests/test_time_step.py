@@ -231,6 +231,7 @@ def test_results_and_checkpoints_of_an_earlier_form_of_the_rule_are_stale(tmp_pa
     checkpoint.parent.mkdir()
     simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
     assert load_checkpoint(checkpoint, config).switch_step is not None and not checkpoint_rule_changed(checkpoint)
+    assert job_state(checkpoint.parent)[1].endswith(" (in production's step numbering)")
     with h5py.File(checkpoint, "a") as handle:
         taken = json.loads(handle.attrs["overlap_step"])
         handle.attrs["overlap_step"] = json.dumps({**taken, "dt": 2.0 * taken["dt"]})

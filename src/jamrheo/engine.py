@@ -191,10 +191,10 @@ def check_skin(skin: float, system: ParticleSystem) -> None:
         raise ValueError(f"skin: must be a number > 0 [d] (got {skin})")
     # a 2D box has no x extent to speak of (RunConfig's rule, here for callers that build a simulation directly)
     shortest = float(np.min(system.box if system.dimension == 3 else system.box[1:]))
-    largest_allowed = 0.5 * shortest - float(np.max(system.diameters))
-    if skin > largest_allowed:
-        raise ValueError(f"skin: must be at most half the shortest box length ({shortest:.4g} d) minus the largest "
-                         f"diameter, {largest_allowed:.4g} d, for a unique minimum image (got {skin})")
+    largest_diameter = float(np.max(system.diameters))
+    if shortest < 2.0 * (largest_diameter + skin):  # RunConfig's expression, so that the two agree to the last bit
+        raise ValueError(f"skin: must be at most L/2 - d_max = {0.5 * shortest - largest_diameter:.4g} d (shortest box "
+                         f"length L = {shortest:.4g} d) for a unique minimum image (got {skin})")
 
 
 @dataclass
@@ -210,7 +210,7 @@ class ShearSimulation:
         model: contact law.
         shear_rate: gamma [1/time] >= 0; strain = gamma * dt * step.
         dt: time step [time].
-        skin: Verlet skin [d].
+        skin: Verlet skin [d], > 0 and at most L/2 - max(d) for the shortest box length L (``check_skin``).
         velocities: peculiar velocities [d/time]; inertial: zero unless given; overdamped: F / ζ_b, always.
         step: global step index of the current state (strain = gamma * dt * step; ``change_time_step``
             renumbers it).

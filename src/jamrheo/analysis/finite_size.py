@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import math
+import numbers
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -59,7 +60,7 @@ def system_size(row: dict[str, Any]) -> int:
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
             continue  # absent here (read_table gives NaN for an empty cell)
         if value >= 1 and float(value).is_integer():
-            return int(value)
+            return int(float(value))
         raise CollapseError(f"results table: {column} = {value!r} is not a system size (a whole number >= 1)")
     raise CollapseError("results table: a row has no system size (an n or inputs.n column)")
 
@@ -131,9 +132,9 @@ def _by_state_and_size(tables: Sequence[tuple[str, Sequence[dict[str, Any]]]]
 def seeds_of(row: dict[str, Any]) -> int:
     """The seeds combined in a results-table row: its ``n_seeds`` (a combined table), else 1 (one run)."""
     value = row.get("n_seeds")
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value < 1:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value < 1:
         return 1
-    return int(value)
+    return int(float(value))
 
 
 def _value_and_error(row: dict[str, Any], observable: str, key: StateKey, n: int) -> tuple[float, float]:

@@ -132,8 +132,9 @@ class CheckpointHeader:
 
 
 def read_checkpoint_header(path: Path) -> CheckpointHeader:
-    """The header of a checkpoint; OSError, KeyError or ValueError for an unreadable one (a stored overlap step
-    or configuration that cannot be read back counts as no rule change: loading the checkpoint reports it)."""
+    """The header of a checkpoint; OSError, KeyError, TypeError or ValueError for an unreadable one, or one
+    without a readable step or physics version (loading it then fails the point with the reason). A stored
+    overlap step or configuration that cannot be read back counts as no rule change: loading reports it."""
     import h5py
 
     from jamrheo.time_step import OverlapTimeStep, rule_changed
@@ -157,7 +158,7 @@ def checkpoint_rule_changed(path: Path) -> bool:
     unreadable one: loading it reports the damage)."""
     try:
         return read_checkpoint_header(path).rule_changed
-    except (OSError, KeyError, ValueError):
+    except (OSError, KeyError, TypeError, ValueError):
         return False
 
 
@@ -346,7 +347,7 @@ def _running_detail(directory: Path) -> str:
 def _checkpoint_detail(path: Path) -> str:
     try:
         header = read_checkpoint_header(path)
-    except (OSError, KeyError, ValueError):
+    except (OSError, KeyError, TypeError, ValueError):
         return f"{path} is unreadable: the sweep will fail the point; --retry-failed starts it again from scratch"
     if header.physics_version != PHYSICS_VERSION:
         return (f"checkpoint of physics version {header.physics_version} (this is {PHYSICS_VERSION}): "

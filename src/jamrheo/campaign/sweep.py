@@ -318,7 +318,7 @@ def _checkpoint_is_stale(directory: Path) -> bool:
         return False
     try:
         return read_checkpoint_header(directory / CHECKPOINT).stale
-    except (OSError, KeyError, ValueError):
+    except (OSError, KeyError, TypeError, ValueError):
         return False
 
 

@@ -78,8 +78,8 @@ def build_cell_list(positions, diameters, box, shear_offset, skin):
     Needs at least three cells along y and z (else each neighbour cell would be visited twice); below
     that it falls back to the brute-force search. Along x (the neutral direction) fewer than three cells
     become one cell searched alone, which finds every pair within reach when the minimum image along x is
-    unique (Lx >= 2 (max(d) + skin), which ``RunConfig`` enforces in 3D), and is how a 2D system (all
-    x = 0) gets a cell list.
+    unique (Lx >= 2 (max(d) + skin), which ``RunConfig`` and ``ShearSimulation`` enforce in 3D), and is how a
+    2D system (all x = 0) gets a cell list.
     """
     n = positions.shape[0]
     reach_max = diameters.max() + skin

@@ -205,7 +205,7 @@ def test_results_and_checkpoints_of_an_earlier_form_of_the_rule_are_stale(tmp_pa
     import h5py
 
     from jamrheo import io
-    from jamrheo.campaign.store import checkpoint_rule_changed, job_state, summary_rule_changed
+    from jamrheo.campaign.store import job_state, read_checkpoint_header, summary_rule_changed
     from jamrheo.campaign.sweep import _checkpoint_is_stale
     from jamrheo.run import CheckpointError
     from jamrheo.time_step import OverlapTimeStep, rule_changed, step_for_observed_overlap
@@ -230,12 +230,13 @@ def test_results_and_checkpoints_of_an_earlier_form_of_the_rule_are_stale(tmp_pa
     checkpoint = tmp_path / "job" / "checkpoint.h5"
     checkpoint.parent.mkdir()
     simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
-    assert load_checkpoint(checkpoint, config).switch_step is not None and not checkpoint_rule_changed(checkpoint)
+    assert load_checkpoint(checkpoint, config).switch_step is not None
+    assert not read_checkpoint_header(checkpoint).rule_changed
     assert job_state(checkpoint.parent)[1].endswith(" (in production's step numbering)")
     with h5py.File(checkpoint, "a") as handle:
         taken = json.loads(handle.attrs["overlap_step"])
         handle.attrs["overlap_step"] = json.dumps({**taken, "dt": 2.0 * taken["dt"]})
-    assert checkpoint_rule_changed(checkpoint) and _checkpoint_is_stale(checkpoint.parent)
+    assert read_checkpoint_header(checkpoint).rule_changed and _checkpoint_is_stale(checkpoint.parent)
     assert "--recompute-stale discards it" in job_state(checkpoint.parent)[1]
     with pytest.raises(CheckpointError, match="earlier form of the overlap time-step rule"):
         load_checkpoint(checkpoint, config)

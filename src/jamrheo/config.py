@@ -7,6 +7,7 @@ coefficient zeta = 1, so time is in units of M / zeta (see docs/conventions.md).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
@@ -75,6 +76,16 @@ def check_phi_for_dimension(phi: float, dimension: int) -> float:
     if dimension == 3 and phi >= PHI_MAX:
         raise ValueError(f"must be less than {PHI_MAX} for spheres (dim 3; up to {PHI_MAX_2D} for disks, dim 2)")
     return phi
+
+
+def minimum_image_lengths(
+    lengths: Sequence[float], dimension: int, largest_diameter: float, skin: float
+) -> tuple[float, float]:
+    """(shortest periodic box length L, smallest L allowed) [d]: every pair within the neighbour list's reach
+    (largest diameter + skin) has one minimum image when L >= 2 (largest diameter + skin). A 2D box has no x
+    extent to speak of. The one rule of ``RunConfig`` and ``engine.check_skin``."""
+    shortest = float(min(lengths if dimension == 3 else lengths[1:]))
+    return shortest, 2.0 * (largest_diameter + skin)
 
 
 def box_lengths(
@@ -271,8 +282,7 @@ class RunConfig(BaseModel):
                              "needed): increase strain or decrease sample_every")
         # the minimum image of a pair within the neighbour cutoff (<= largest diameter + skin) must be unique
         lengths = box_lengths(self.n, self.phi, self.diameters, self.large_fraction, self.box_aspect, self.dim)
-        shortest = min(lengths if self.dim == 3 else lengths[1:])  # a 2D box has no x extent to speak of
-        smallest_allowed = 2.0 * (self.diameters[0] + self.skin_length)
+        shortest, smallest_allowed = minimum_image_lengths(lengths, self.dim, self.diameters[0], self.skin_length)
         if shortest < smallest_allowed:
             raise ValueError(
                 f"n: the box is {shortest:.3g} d across at n = {self.n}, phi = {self.phi}; it must be at least "

@@ -13,7 +13,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from jamrheo.config import ContactModel, box_lengths
+from jamrheo.config import ContactModel, box_lengths, minimum_image_lengths
 from jamrheo.kernels import STATUS_OK
 from jamrheo.kernels import contacts as _contacts
 from jamrheo.kernels import fire as _fire
@@ -189,10 +189,10 @@ def check_skin(skin: float, system: ParticleSystem) -> None:
     (largest diameter + skin) has more than one minimum image (ValueError naming ``skin`` and its range)."""
     if not (math.isfinite(skin) and skin > 0.0):
         raise ValueError(f"skin: must be a number > 0 [d] (got {skin})")
-    # a 2D box has no x extent to speak of (RunConfig's rule, here for callers that build a simulation directly)
-    shortest = float(np.min(system.box if system.dimension == 3 else system.box[1:]))
+    # RunConfig's rule, here for callers that build a simulation directly
     largest_diameter = float(np.max(system.diameters))
-    if shortest < 2.0 * (largest_diameter + skin):  # RunConfig's expression, so that the two agree to the last bit
+    shortest, smallest_allowed = minimum_image_lengths(list(system.box), system.dimension, largest_diameter, skin)
+    if shortest < smallest_allowed:
         raise ValueError(f"skin: must be at most L/2 - d_max = {0.5 * shortest - largest_diameter:.4g} d (shortest box "
                          f"length L = {shortest:.4g} d) for a unique minimum image (got {skin})")
 

@@ -153,15 +153,6 @@ def read_checkpoint_header(path: Path) -> CheckpointHeader:
                             production_numbering="production_dt" in attributes, rule_changed=changed)
 
 
-def checkpoint_rule_changed(path: Path) -> bool:
-    """Whether a checkpoint past its overlap-rule switch holds a step today's rule would not set (False for an
-    unreadable one: loading it reports the damage)."""
-    try:
-        return read_checkpoint_header(path).rule_changed
-    except (OSError, KeyError, TypeError, ValueError):
-        return False
-
-
 def _identity_key(identity: dict[str, Any]) -> str:
     return json.dumps(identity, sort_keys=True)
 

@@ -11,7 +11,8 @@ on each thread count, and their medians are printed with their ratios:
   relaxed and briefly pre-sheared), no samples, as ``bench_engine.py`` times it;
 - ``steady``: the checkpoint's state (its phi, rate, dt, skin and storage order), no samples;
 - ``steady + samples``: the same with the point's sampling interval, as the campaign advances it (its run adds
-  only the per-chunk Python work of ``run._advance_through`` to this).
+  to this the per-chunk Python work of ``run._advance_through`` and the velocity correlation, measured
+  ``run.CORRELATION_MEASUREMENTS`` times over the production run).
 
 Each run starts just after one of the engine's re-orderings of the particles (``sort_every``), as in
 ``bench_engine.py``. Also printed per run: the steps per neighbour-list rebuild, the listed pairs and the

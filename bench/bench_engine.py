@@ -61,11 +61,22 @@ def prepared_state(n: int, seed: int, pre_strain: float, threads: int = 1,
     return simulation
 
 
-def time_jamrheo(simulation: ShearSimulation, steps: int) -> tuple[float, float]:
-    # compiled already; warm the caches, and pass the engine's next re-ordering of the particles (from N = 4000
-    # on: ShearSimulation.sort_every), which a fresh copy of the state has not had: timed as a run is between two
+def pre_strain_for(n: int) -> float:
+    """The strain the benchmark state is pre-sheared by at N = ``n``: 0.5 up to N = 1000, scaled by sqrt(1000 / N)
+    above (the one value every bench in this folder prepares its state with)."""
+    return 0.5 * min(1.0, 1000 / n) ** 0.5
+
+
+def advance_past_reordering(simulation: ShearSimulation, sample_every: int = 0) -> None:
+    """Warm the caches (and any compilation) and pass the engine's next re-ordering of the particles (from
+    N = 4000 on: ShearSimulation.sort_every), which a fresh copy of a state has not had, so that what is timed
+    next runs as a run does between two re-orderings."""
     period = simulation.sort_every or 0
-    simulation.advance(10 + ((-simulation.step) % period if period else 0))
+    simulation.advance(10 + ((-simulation.step) % period if period else 0), sample_every)
+
+
+def time_jamrheo(simulation: ShearSimulation, steps: int) -> tuple[float, float]:
+    advance_past_reordering(simulation)  # compiled already
     tic = time.perf_counter()
     simulation.advance(steps)
     seconds = time.perf_counter() - tic
@@ -192,9 +203,8 @@ def main() -> None:
     by_skin = [f"{'N':>7} {'cores':>5} {'skin':>6} {'jamrheo st/s':>13} {'LAMMPS st/s':>12}"]
     timings: list[dict[str, object]] = []
     for n in arguments.sizes:
-        pre_strain = 0.5 * min(1.0, 1000 / n) ** 0.5
         steps = max(200, int(2.0e7 / n))
-        base = prepared_state(n, arguments.seed, pre_strain, threads=max(arguments.cores))
+        base = prepared_state(n, arguments.seed, pre_strain_for(n), threads=max(arguments.cores))
         for cores in arguments.cores:
             with_threads(base, cores).advance(10)  # compile the kernel of each thread count before timing
         runs = [(cores, skin) for cores in arguments.cores for skin in skins]

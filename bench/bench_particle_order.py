@@ -17,7 +17,7 @@ import argparse
 import statistics
 import time
 
-from bench_engine import prepared_state, with_threads
+from bench_engine import pre_strain_for, prepared_state, with_threads
 from jamrheo import ShearSimulation
 from jamrheo.engine import SORT_EVERY_STEPS
 
@@ -37,7 +37,7 @@ def main() -> None:
     arguments = parser.parse_args()
     print(f"{'N':>7} {'threads':>7} {'placed ns':>10} {'sorted ns':>10} {'sorted/placed':>14}")
     for n in arguments.sizes:
-        base = prepared_state(n, seed=1, pre_strain=0.5 * min(1.0, 1000 / n) ** 0.5, sort_every=0)
+        base = prepared_state(n, seed=1, pre_strain=pre_strain_for(n), sort_every=0)
         variants = {"placed": variant(base, 0, arguments.threads),
                     "sorted": variant(base, arguments.every, arguments.threads)}
         steps = max(arguments.every, int(2e7 / n) // arguments.every * arguments.every)

@@ -29,7 +29,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from bench_engine import prepared_state, with_threads
+from bench_engine import advance_past_reordering, pre_strain_for, prepared_state, with_threads
 from jamrheo import ShearSimulation
 from jamrheo.config import RunConfig
 from jamrheo.run import load_checkpoint
@@ -46,8 +46,7 @@ class Timed:
 def time_advance(simulation: ShearSimulation, steps: int, sample_every: int) -> Timed:
     """Advance a copy of ``simulation`` past its next re-ordering (and the compilation), then ``steps`` timed."""
     run = copy.deepcopy(simulation)
-    period = run.sort_every or 0
-    run.advance(10 + ((-run.step) % period if period else 0), sample_every)
+    advance_past_reordering(run, sample_every)
     rebuilds = run.n_rebuilds
     tic = time.perf_counter()
     run.advance(steps, sample_every)
@@ -71,7 +70,7 @@ def main() -> None:
     config = RunConfig(**json.loads((arguments.job / "signac_statepoint.json").read_text()))
     steady = load_checkpoint(checkpoint, config).simulation
     n = config.n
-    fresh = prepared_state(n, seed=1, pre_strain=0.5 * min(1.0, 1000 / n) ** 0.5)
+    fresh = prepared_state(n, seed=1, pre_strain=pre_strain_for(n))
     steps = arguments.steps or max(500, int(2.0e7 / n))
     sample_every = config.sampling_interval
     print(f"N = {n}; steady: {config.model}, phi = {config.phi}, rate = {config.rate}, dt = {steady.dt:.6g}, "

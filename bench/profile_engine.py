@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from bench_engine import DT, SKIN, prepared_state
+from bench_engine import DT, SKIN, pre_strain_for, prepared_state
 from jamrheo.kernels import contacts, neighbours
 
 
@@ -30,7 +30,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--n", type=int, default=1000)
     n = parser.parse_args().n
-    simulation = prepared_state(n, seed=1, pre_strain=0.5 * min(1.0, 1000 / n) ** 0.5)
+    simulation = prepared_state(n, seed=1, pre_strain=pre_strain_for(n))
     steps = max(200, int(1.0e7 / n))
     rebuilds_before = simulation.n_rebuilds
     tic = time.perf_counter()

@@ -15,7 +15,7 @@ import copy
 import statistics
 import time
 
-from bench_engine import SKIN, prepared_state
+from bench_engine import SKIN, pre_strain_for, prepared_state
 
 
 def main() -> None:
@@ -27,7 +27,7 @@ def main() -> None:
     if not all(0.0 < skin <= SKIN for skin in arguments.skins):
         parser.error(f"--skins: each skin must be in (0, {SKIN}] d, the skin the state's list was built with")
     n = arguments.n
-    base = prepared_state(n, seed=1, pre_strain=0.5 * min(1.0, 1000 / n) ** 0.5)
+    base = prepared_state(n, seed=1, pre_strain=pre_strain_for(n))
     steps = max(200, int(1.0e7 / n))
     rates: dict[float, list[float]] = {skin: [] for skin in arguments.skins}
     listed: dict[float, tuple[float, float]] = {}

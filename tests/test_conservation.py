@@ -4,22 +4,30 @@ import numpy as np
 import pytest
 
 from jamrheo import ContactModel, RunConfig, ShearSimulation, bidisperse_system, relax_overlaps
+from jamrheo.config import DEFAULT_DIAMETERS
 
 SKIN = 0.1
 
 
-def jammed_packing(model, n=200, phi=0.70, seed=11):
-    system = bidisperse_system(n, phi, seed)
+def jammed_packing(model, n=200, phi=0.70, seed=11, dim=3):
+    """Spheres at ``phi``, or with ``dim`` = 2 Olsson-Teitel's disks (1 : 1.4) at ``phi`` + 0.16 in the y-z plane
+    (as far above their jamming point, 0.84, as ``phi`` is above the spheres' 0.646)."""
+    if dim == 2:
+        system = bidisperse_system(n, phi + 0.16, seed, DEFAULT_DIAMETERS[2], dimension=2)
+    else:
+        system = bidisperse_system(n, phi, seed)
     relax_overlaps(system, model, dt=0.002, skin=SKIN)
     return system
 
 
-@pytest.mark.parametrize("model_name", ["linear", "hertz"])
-def test_energy_is_conserved_without_damping_or_shear(model_name):
+@pytest.mark.parametrize("model_name, dim", [("linear", 3), ("hertz", 3), ("linear", 2)])
+def test_energy_is_conserved_without_damping_or_shear(model_name, dim):
     model = ContactModel.preset(model_name, damping=0.0)
-    system = jammed_packing(model)
+    system = jammed_packing(model, dim=dim)
     rng = np.random.default_rng(5)
     velocities = rng.standard_normal(system.positions.shape) * 0.05 / np.sqrt(system.masses)[:, None]
+    if dim == 2:
+        velocities[:, 0] = 0.0
     velocities -= np.average(velocities, axis=0, weights=system.masses)
     dt = RunConfig(model=model_name).time_step
     simulation = ShearSimulation(system, model, 0.0, dt, SKIN, velocities=velocities)

@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 
 import reference
 from jamrheo import ContactModel, ShearSimulation, bidisperse_system, neighbour_list, relax_overlaps
+from jamrheo.config import DEFAULT_DIAMETERS
 from jamrheo.kernels import contacts, threaded
 from jamrheo.kernels.specialise import recompile
 
@@ -55,24 +56,33 @@ def test_cell_list_equals_brute_force_under_lees_edwards(case):
     assert set(listed_pairs(brute_start, brute_index)) == set(pairs)
 
 
-def dense_shear(rate=0.05, n=150, phi=0.66, seed=3):
+def dense_shear(rate=0.05, n=150, phi=0.66, seed=3, dim=3):
+    """A fast shear of a dense packing: spheres, or with ``dim`` = 2 Olsson-Teitel's disks at ``phi`` + 0.2 (the
+    same distance above their jamming point) in the y-z plane."""
     model = ContactModel.preset("linear")
-    system = bidisperse_system(n, phi, seed)
+    if dim == 2:
+        system = bidisperse_system(n, phi + 0.2, seed, DEFAULT_DIAMETERS[2], dimension=2)
+    else:
+        system = bidisperse_system(n, phi, seed)
     relax_overlaps(system, model, dt=0.002, skin=SKIN)
     rng = np.random.default_rng(seed)
     velocities = 0.05 * rng.standard_normal(system.positions.shape)
+    if dim == 2:
+        velocities[:, 0] = 0.0
     velocities -= velocities.mean(axis=0)
     # these tests read the engine's list beside the public arrays: keep the particles' own storage order
     return ShearSimulation(system, model, rate, dt=0.002, skin=SKIN, velocities=velocities, sort_every=0), model
 
 
-def test_list_stays_complete_and_forces_match_reference_during_shear():
+@pytest.mark.parametrize("dim", [3, 2])
+def test_list_stays_complete_and_forces_match_reference_during_shear(dim):
     """At random times of a fast shear the list still holds every contact and the forces are exact.
 
     This checks the image offset and the velocity jump gamma * Lz across the sheared boundary: a sign
-    error in either changes the dashpot force of every pair straddling it by zeta * gamma * Lz.
+    error in either changes the dashpot force of every pair straddling it by zeta * gamma * Lz. In 2D the
+    same kernels run disks with x = 0 in a box one plane thick.
     """
-    simulation, model = dense_shear()
+    simulation, model = dense_shear(dim=dim)
     rng = np.random.default_rng(7)
     system = simulation.system
     for _ in range(6):
@@ -88,7 +98,9 @@ def test_list_stays_complete_and_forces_match_reference_during_shear():
         computed = simulation.force_on_current_state()
         # same formula, different summation order: rounding only
         np.testing.assert_allclose(computed, expected, rtol=0, atol=1e-11 * np.abs(expected).max())
-    assert abs(simulation.shear_offset) > 0.0
+    assert abs(simulation.shear_offset) > 0.0 and simulation.n_rebuilds > 0
+    if dim == 2:
+        assert np.all(system.positions[:, 0] == 0.0)
 
 
 @pytest.mark.parametrize("exponent, stiffness", [(1.0, 100.0), (1.5, 1.0e4), (1.25, 1.0e3)])

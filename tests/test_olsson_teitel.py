@@ -13,8 +13,10 @@ from jamrheo.analysis.olsson_teitel import (
     olsson_teitel_data,
     olsson_teitel_relation,
     olsson_teitel_systematics,
+    relation_systematics,
     variant_rows,
 )
+from jamrheo.analysis.systematics import Systematics, Variant
 from synthetic import A_TRUE, B_TRUE, PHI_J, coverage, synthetic_data
 
 
@@ -73,6 +75,29 @@ def test_relation_to_hatano_fit_holds_within_the_combined_error():
     combined = math.hypot(ot.beta_err, hatano.beta_err)
     assert relation["beta_difference_sigma"] == pytest.approx(relation["beta_difference"] / combined)
     assert abs(relation["beta_difference_sigma"]) < 3 and abs(relation["delta_difference_sigma"]) < 3
+
+
+def test_relation_systematics_pair_the_refits_by_name_and_take_the_largest_shift():
+    """Only refits counted and fitted in both forms enter; each gives its own beta_OT - (b - a) and Delta_OT - a."""
+    nominal = {"beta_difference": 0.02, "delta_difference": -0.01}
+    nan = math.nan
+    ot = Systematics([Variant("window", 1.75, 1.25, 0.646, 1.0, 30),          # beta, Delta
+                      Variant("rates", 1.60, 1.20, 0.646, 1.0, 25),
+                      Variant("correction", 2.50, 1.00, 0.646, 1.0, 30, counted=False, note="omega at bound"),
+                      Variant("marked", nan, nan, nan, nan, 4, counted=False, note="too little data left"),
+                      Variant("only in OT", 9.0, 9.0, 0.646, 1.0, 30)])
+    hatano = Systematics([Variant("window", 1.20, 2.90, 0.646, 1.0, 30),      # a, b: b - a = 1.70
+                          Variant("rates", 1.25, 2.95, 0.646, 1.0, 25),       # b - a = 1.70
+                          Variant("correction", 1.0, 2.0, 0.646, 1.0, 30),
+                          Variant("marked", 1.2, 2.9, 0.646, 1.0, 28)])
+    result = relation_systematics(nominal, ot, hatano)
+    assert result["relation_variants"] == 2
+    # window: 1.75 - 1.70 = 0.05 (shift 0.03); rates: 1.60 - 1.70 = -0.10 (shift 0.12)
+    assert result["beta_difference_sys"] == pytest.approx(0.12)
+    # window: 1.25 - 1.20 = 0.05 (shift 0.06); rates: 1.20 - 1.25 = -0.05 (shift 0.04)
+    assert result["delta_difference_sys"] == pytest.approx(0.06)
+    none = relation_systematics(nominal, ot, Systematics([]))
+    assert none["relation_variants"] == 0 and math.isnan(none["beta_difference_sys"])
 
 
 def test_relation_refuses_fits_of_different_data():

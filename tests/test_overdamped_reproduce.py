@@ -25,7 +25,9 @@ def payload(beta, delta, phi_j, error=0.05):
                 "phi_j_fit_sys": 0.001}
     return {"exponents": [exponent, {**exponent, "observable": "pressure_zz"}],
             "olsson_teitel": {"linear": {"beta": beta, "beta_err": error, "beta_sys": 2 * error, "delta": delta,
-                                         "delta_err": error, "delta_sys": 2 * error}}}
+                                         "delta_err": error, "delta_sys": 2 * error, "beta_difference": 0.0,
+                                         "beta_ot_err": error, "beta_hatano_err": error,
+                                         "beta_difference_sys": error}}}
 
 
 def test_overdamped_claims_agree_with_olsson_teitel_numbers_and_disagree_when_shifted():
@@ -37,6 +39,8 @@ def test_overdamped_claims_agree_with_olsson_teitel_numbers_and_disagree_when_sh
     ot_beta, ot_delta = agreeing[0].checks[0], agreeing[1].checks[0]  # the OT fit's checks carry its sys
     assert "Olsson–Teitel" in ot_beta.label and (ot_beta.stat, ot_beta.sys) == (0.05, 0.1)
     assert "Olsson–Teitel" in ot_delta.label and (ot_delta.stat, ot_delta.sys) == (0.05, 0.1)
+    relation = agreeing[0].checks[2]  # beta_OT = b - a, as a difference against 0
+    assert "relation" in relation.label and relation.value == 0.0 and relation.verdict == AGREES
     inertial_like = evaluate_overdamped_claims(ClaimInputs([], payload(0.7, OT_DELTA[0], 0.80), {}, OT_PHI_J,
                                                            ["linear"]), 2)
     assert inertial_like[0].verdict == DISAGREES and inertial_like[2].verdict == DISAGREES
@@ -126,16 +130,19 @@ def test_2d_overdamped_reproduction_end_to_end(tmp_path):
     report = (out / "report.html").read_text()
     assert "2D overdamped dynamics" in report and "Static pressure" not in report
     assert "Beyond the paper: μ(I) and the correlation length" in report
-    for name in ("mu_i", "correlation_length"):  # μ(J) here (viscous number), and ξ against γ
+    # μ(J) here (viscous number), ξ against γ and against |Φ| below φ_J
+    for name in ("mu_i", "correlation_length", "correlation_length_density"):
         assert (out / "figures" / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert (out / "figures" / f"{name}.pdf").exists()
+        assert f"{name}.png" in report
     rows = (out / "results.csv").read_text().splitlines()
     assert "correlation_length" in rows[0] and len(rows) == 1 + 8
     analysis = json.loads((out / "exponents.json").read_text())
     ot = analysis["olsson_teitel"].get("linear")  # eight points of a tiny run may leave OT's fit too few
     assert (ot is not None and math.isfinite(ot["beta"])) or any("Olsson-Teitel" in e for e in analysis["errors"])
-    if ot is not None:  # its systematic refits are reported beside the statistical error
-        assert {"beta_sys", "delta_sys", "phi_j_sys", "systematics"} <= set(ot) and ot["systematics"]
+    if ot is not None:  # its systematic refits are reported beside the statistical error, and the relation's
+        assert {"beta_sys", "delta_sys", "phi_j_sys", "systematics", "beta_difference_sys",
+                "relation_variants"} <= set(ot) and ot["systematics"]
 
 
 def test_a_seed_at_the_box_limit_makes_the_combined_xi_a_lower_bound():

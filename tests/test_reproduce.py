@@ -155,6 +155,19 @@ def test_bad_input_is_refused_with_one_line_and_nothing_written(tmp_path, argume
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
+def test_a_2d_inertial_preset_file_is_refused_before_anything_is_written(tmp_path):
+    """Hatano's claims (and static packings) are for 3D spheres; 2D claims exist only for overdamped disks."""
+    preset = tmp_path / "inputs" / "disks.toml"
+    preset.parent.mkdir()
+    preset.write_text('name = "disks"\nmodels = ["linear"]\ndim = 2\nphi = [0.80, 0.88]\nrates = [1e-2]\nn = 100\n')
+    out = tmp_path / "out"
+    result = jamrheo("reproduce", "--preset", str(preset), "--out", str(out), cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr.startswith("jamrheo: error: ") and len(result.stderr.strip().splitlines()) == 1
+    assert 'dim = 2 needs dynamics = "overdamped"' in result.stderr
+    assert not out.exists() and sorted(path.name for path in tmp_path.iterdir()) == ["inputs"]
+
+
 def test_an_unreachable_scheduler_is_refused_before_anything_is_written(tmp_path):
     address = f"tcp://127.0.0.1:{_free_port()}"
     with pytest.raises(ReproduceError, match=f"^--scheduler: cannot reach {address} within 2 s"):
@@ -231,8 +244,9 @@ def write_paper_like_table(path, relative_error=0.02, seed=0, shift=0.0):
     return path
 
 
-def paper_like_payload(shift=0.0, error=0.03, systematic=0.02):
-    """An analysis payload with Table I's exponents (plus ``shift``) and the given errors."""
+def paper_like_payload(shift=0.0, error=0.03, systematic=0.02, relation_offset=0.0):
+    """An analysis payload with Table I's exponents (plus ``shift``) and the given errors; the Olsson-Teitel fit's
+    beta is b - a of the collapse of S, and their difference (``beta_difference``) is ``relation_offset``."""
     rows = []
     for (model, observable), (a, a_err, b, b_err) in PAPER_TABLE_I.items():
         a += shift
@@ -242,7 +256,14 @@ def paper_like_payload(shift=0.0, error=0.03, systematic=0.02):
                      "y_gamma": a / b, "y_gamma_err": error / 2, "y_gamma_sys": systematic / 2,
                      "beta": b - a, "beta_err": error, "beta_sys": systematic, "quality": 1.0, "chi2_red": 1.1,
                      "dof": 40, "n_points": 63, "paper_a": a, "paper_a_err": a_err, "paper_b": b, "paper_b_err": b_err})
-    return {"exponents": rows, "options": {"phi_j": PAPER_PHI_J}, "errors": [], "bagnold": {}}
+    olsson_teitel = {}
+    for row in rows:
+        if row["observable"] == "shear_stress":  # the Olsson-Teitel form holds exactly: beta_OT = b - a
+            olsson_teitel[row["model"]] = {
+                "beta": row["beta"], "beta_err": error, "beta_sys": systematic, "beta_ot_err": error,
+                "beta_hatano_err": error, "beta_difference": relation_offset, "beta_difference_sys": systematic}
+    return {"exponents": rows, "options": {"phi_j": PAPER_PHI_J}, "errors": [], "bagnold": {},
+            "olsson_teitel": olsson_teitel}
 
 
 def _static_packings(exponents, seeds=4, phis=(0.66, 0.67, 0.68, 0.69, 0.70, 0.72)):
@@ -292,6 +313,12 @@ def test_claims_disagree_with_shifted_exponents_and_are_undetermined_without_an_
                or "y'_Φ (" in check.label or "x_Φ (" in check.label)
     assert [check.verdict for check in shifted[5].checks if "static P" in check.label] == [DISAGREES, DISAGREES]
     assert shifted[8].verdict == DISAGREES  # beta = b - a moved by -0.6
+    assert [check.verdict for check in shifted[8].checks if "relation" in check.label] == [AGREES, AGREES]
+    # the two forms' relation: beta_OT - (b - a) = 0.2 against sigma = sqrt(2 * 0.03^2 + 0.02^2) = 0.047 (4.2 sigma)
+    broken = _claims(tmp_path, paper_like_payload(relation_offset=0.2))
+    relation = [check for check in broken[8].checks if "relation" in check.label]
+    assert [check.verdict for check in relation] == [DISAGREES, DISAGREES] and broken[8].verdict == DISAGREES
+    assert relation[0].stat == pytest.approx(math.hypot(0.03, 0.03)) and relation[0].sys == 0.02
     missing = _claims(tmp_path, None)
     for number in (3, 4, 6, 8):
         assert missing[number].verdict == UNDETERMINED

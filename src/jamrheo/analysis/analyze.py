@@ -22,6 +22,7 @@ from jamrheo.analysis.olsson_teitel import (
     fit_olsson_teitel,
     olsson_teitel_relation,
     olsson_teitel_systematics,
+    relation_systematics,
     variant_rows,
 )
 from jamrheo.analysis.systematics import systematic_variants
@@ -171,6 +172,8 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
                         ot_errors, ot_variants = olsson_teitel_systematics(raw, ot, options.phi_j,
                                                                            options.fit_phi_j, options.marked)
                         olsson_teitel[model].update(ot_errors)
+                        olsson_teitel[model].update(relation_systematics(olsson_teitel[model], ot_variants,
+                                                                         variants))
                         olsson_teitel[model]["systematics"] = variant_rows(ot_variants)
                 except CollapseError as error:
                     errors.append(f"{model} Olsson-Teitel: {error}")
@@ -236,9 +239,11 @@ def format_table(payload: dict[str, Any]) -> str:
     for model, ot in payload.get("olsson_teitel", {}).items():
         lines.append(f"Olsson-Teitel form, {model}: beta = {number(ot['beta'], ot['beta_err'], ot.get('beta_sys'))} "
                      f"(Hatano's b - a = {number(ot['beta_hatano'], ot['beta_hatano_err'])}, "
-                     f"{ot['beta_difference_sigma']:+.1f}σ stat), "
+                     f"{ot['beta_difference_sigma']:+.1f}σ stat, difference sys "
+                     f"{number(ot.get('beta_difference_sys'))}), "
                      f"Delta = {number(ot['delta'], ot['delta_err'], ot.get('delta_sys'))} "
-                     f"(a = {number(ot['a_hatano'], ot['a_hatano_err'])}, {ot['delta_difference_sigma']:+.1f}σ stat), "
+                     f"(a = {number(ot['a_hatano'], ot['a_hatano_err'])}, {ot['delta_difference_sigma']:+.1f}σ stat, "
+                     f"difference sys {number(ot.get('delta_difference_sys'))}), "
                      f"chi2/dof {number(ot['chi2_red'])} ({ot['dof']})")
     for model, fit in payload.get("mu_i", {}).items():
         lines.append(f"mu(I), {model}: mu1 = {number(fit['mu1'], fit['mu1_err'])}, mu2 = "

@@ -11,11 +11,11 @@ masses M, and the damping zeta; S = -P_yz > 0 the shear stress, P_zz the normal 
   species have rho = m_large / (pi d_large**3 / 6) = 6 / (pi d_large**3), which is 6/pi for d_large = 1;
 - overdamped dynamics (``dynamics="overdamped"``: Olsson & Teitel's massless particles with the reservoir
   damping zeta_b (r_i' - gamma z_i y) = sum_j F_ij, the engine issue 9 adds): the viscous number
-  J = zeta_b gamma / P_zz (zeta_b = 1 in jamrheo's units). Implemented and tested on synthetic data; it awaits
-  the overdamped engine, whose tables are to say ``inputs.dynamics = "overdamped"``. Massless particles have no
-  inertial number: ``inertial_number`` is NaN for them, as ``viscous_number`` is for inertial rows.
+  J = zeta_b gamma / P_zz (zeta_b = 1 in jamrheo's units, ``--drag``); the overdamped engine's tables say
+  ``inputs.dynamics = "overdamped"``. Massless particles have no inertial number: ``inertial_number`` is NaN for
+  them, as ``viscous_number`` is for inertial rows.
 
-In 3D the dimensionless numbers use the 3D stress (force per area); for the coming 2D disks pass the areal
+In 3D the dimensionless numbers use the 3D stress (force per area); for 2D disks (``--dim 2``) pass the areal
 ``density`` (mass per area) and the 2D stresses (force per length): I keeps its form.
 
 Errors. From the errors of S and P_zz only (gamma, d, rho and zeta_b are exact): the tables carry no covariance
@@ -58,7 +58,7 @@ DYNAMICS = ("inertial", "overdamped")
 NUMBER_COLUMNS = {"inertial": "inertial_number", "overdamped": "viscous_number"}
 PRESSURE_POWER = {"inertial": 0.5, "overdamped": 1.0}
 SYMBOLS = {"inertial": "I", "overdamped": "J"}
-#: columns where a table says its dynamics (the coming engine's ``inputs.dynamics``); absent: inertial
+#: columns where a table says its dynamics (``inputs.dynamics`` of the run's summary); absent: inertial
 DYNAMICS_COLUMNS = ("inputs.dynamics", "dynamics")
 #: jamrheo's defaults, for tables without ``inputs.diameters`` / ``inputs.large_fraction``
 DEFAULT_DIAMETERS: tuple[float, float] = RunConfig.model_fields["diameters"].default

@@ -249,6 +249,36 @@ def variant_rows(systematics: Systematics) -> list[dict[str, object]]:
     return [{names.get(key, key): value for key, value in vars(variant).items()} for variant in systematics.variants]
 
 
+def relation_systematics(relation: dict[str, float], ot_variants: Systematics,
+                         hatano_variants: Systematics) -> dict[str, float]:
+    """Systematic errors of the differences of ``olsson_teitel_relation``, from the refits both forms share.
+
+    The two forms' refits carry the same names (``olsson_teitel_systematics`` and ``systematic_variants`` make
+    the same choices of |Phi| window, rates, phi_J, correction and marked points). For each refit counted and
+    fitted in both, the difference beta_ot - (b - a) (and Delta_ot - a) is recomputed; ``beta_difference_sys``
+    and ``delta_difference_sys`` are the largest shifts of those from the nominal differences, the same
+    definition as every other *_sys. So a difference that the analysis choices move more than its statistical
+    error is not read as a failure of beta = b - a. ``relation_variants``: how many refits entered (NaN sys
+    where none did).
+    """
+    hatano = {v.name: v for v in hatano_variants.variants
+              if v.counted and math.isfinite(v.a) and math.isfinite(v.b)}
+    beta_shifts: list[float] = []
+    delta_shifts: list[float] = []
+    for ot in ot_variants.variants:
+        partner = hatano.get(ot.name)
+        if partner is None or not (ot.counted and math.isfinite(ot.a) and math.isfinite(ot.b)):
+            continue
+        # Variant.a / .b hold beta / Delta for the Olsson-Teitel form, a / b for Hatano's
+        beta_shifts.append(abs(ot.a - (partner.b - partner.a) - relation["beta_difference"]))
+        delta_shifts.append(abs(ot.b - partner.a - relation["delta_difference"]))
+    return {
+        "beta_difference_sys": max(beta_shifts) if beta_shifts else math.nan,
+        "delta_difference_sys": max(delta_shifts) if delta_shifts else math.nan,
+        "relation_variants": len(beta_shifts),
+    }
+
+
 def olsson_teitel_relation(ot_fit: OlssonTeitelFit, hatano_fit: CollapseFit) -> dict[str, float]:
     """beta = b - a and Delta = a between OT's fit and Hatano's fit of the same shear stress.
 

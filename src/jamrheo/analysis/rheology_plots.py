@@ -63,41 +63,58 @@ def mu_i_figure(datasets: Mapping[str, MuIData], fits: Mapping[str, MuIFit | Non
 
 
 def correlation_length_figure(rows: list[dict[str, Any]], models: list[str], target: Path,
-                              panel_labels: bool = False) -> list[Path] | None:
-    """ξ against γ per model, one colour per φ (filled: an interior minimum of C; open: no minimum before L/2, ξ
-    only a lower bound), with the box limit L/2 dotted and a γ^−0.25 guide (Hatano's statement). None when no row
-    has a ξ (runs made before it was measured)."""
+                              panel_labels: bool = False, against: str = "rate",
+                              phi_j: float = 0.646) -> list[Path] | None:
+    """ξ per model against γ (``against`` = "rate": one colour per φ, a γ^−0.25 guide, Hatano's statement) or
+    against |Φ| = φ_J − φ below φ_J (``against`` = "density": one colour per γ, a |Φ|^−0.5 guide, the slope
+    Hatano derives). Filled: an interior minimum of C; open: no minimum before L/2, ξ only a lower bound; the box
+    limit L/2 dotted. Writes ``target`` as PNG and PDF and returns the paths; None when no row has a ξ (runs made
+    before it was measured) or, against |Φ|, none lies below ``phi_j``."""
     from jamrheo.analysis.table import model_of
 
-    with_xi = [row for row in rows if np.isfinite(float(row.get("correlation_length", np.nan)))]
+    if against not in ("rate", "density"):
+        raise ValueError(f"against: 'rate' or 'density', not {against!r}")
+    by_rate = against == "rate"
+    with_xi = [row for row in rows if np.isfinite(float(row.get("correlation_length", np.nan)))
+               and (by_rate or float(row["phi"]) < phi_j)]
     if not with_xi:
         return None
+
+    def abscissa(row: dict[str, Any]) -> float:
+        return float(row["rate"]) if by_rate else phi_j - float(row["phi"])
+
+    def group(row: dict[str, Any]) -> float:  # the curves: one per phi against gamma, one per gamma against |Phi|
+        return float(row["phi"]) if by_rate else float(np.log10(float(row["rate"])))
+
     plt = _pyplot()
     figure, axes = plt.subplots(1, len(models), figsize=(5.0 * len(models), 4.2), squeeze=False)
-    colours = _colours(np.array([float(row["phi"]) for row in with_xi]))
+    colours = _colours(np.array([group(row) for row in with_xi]))
+    exponent, guide_label = (-0.25, r"$\gamma^{-0.25}$") if by_rate else (-0.5, r"$|\Phi|^{-0.5}$")
     for index, (axis, model) in enumerate(zip(axes[0], models, strict=True)):
         chosen = [row for row in with_xi if model_of(row) == model]
-        for phi in sorted({float(row["phi"]) for row in chosen}):
-            points = sorted((row for row in chosen if float(row["phi"]) == phi), key=lambda row: float(row["rate"]))
-            rate = np.array([float(row["rate"]) for row in points])
+        for key in sorted({group(row) for row in chosen}):
+            points = sorted((row for row in chosen if group(row) == key), key=abscissa)
+            x = np.array([abscissa(row) for row in points])
             xi = np.array([float(row["correlation_length"]) for row in points])
             error = np.array([float(row.get("correlation_length_err", np.nan)) for row in points])
             interior = np.array([row.get("correlation_length_at_box_limit") is False for row in points])
-            colour = colours[phi]
-            axis.errorbar(rate[interior], xi[interior], yerr=error[interior], marker="o", markersize=3, capsize=1.5,
-                          color=colour, linestyle="-", lw=0.6, label=f"φ = {phi:g}")
-            axis.plot(rate[~interior], xi[~interior], marker="^", markersize=4, markerfacecolor="none",
+            colour = colours[key]
+            label = f"φ = {key:g}" if by_rate else f"γ = {10**key:.3g}"
+            axis.errorbar(x[interior], xi[interior], yerr=error[interior], marker="o", markersize=3, capsize=1.5,
+                          color=colour, linestyle="-", lw=0.6, label=label)
+            axis.plot(x[~interior], xi[~interior], marker="^", markersize=4, markerfacecolor="none",
                       color=colour, linestyle="none")
         halves = [float(row["correlation_length_box_half"]) for row in chosen if "correlation_length_box_half" in row]
         if halves:
             axis.axhline(float(np.median(halves)), color="grey", lw=0.8, linestyle=":", label="L/2")
         if chosen:
-            rates = np.array([float(row["rate"]) for row in chosen])
-            guide = np.logspace(np.log10(rates.min()), np.log10(rates.max()), 20)
+            span = np.array([abscissa(row) for row in chosen])
+            guide = np.logspace(np.log10(span.min()), np.log10(span.max()), 20)
             anchor = float(np.nanmedian([float(row["correlation_length"]) for row in chosen]))
-            axis.plot(guide, anchor * (guide / np.sqrt(rates.min() * rates.max())) ** -0.25, color="k", lw=0.8,
-                      linestyle="--", label=r"$\gamma^{-0.25}$")
-        axis.set(xscale="log", yscale="log", xlabel=r"shear rate $\gamma$", ylabel=r"correlation length $\xi$",
+            axis.plot(guide, anchor * (guide / np.sqrt(span.min() * span.max())) ** exponent, color="k", lw=0.8,
+                      linestyle="--", label=guide_label)
+        x_label = r"shear rate $\gamma$" if by_rate else rf"$|\Phi| = \phi_J - \phi$ ($\phi_J$ = {phi_j:g})"
+        axis.set(xscale="log", yscale="log", xlabel=x_label, ylabel=r"correlation length $\xi$",
                  title=_title(index, model, panel_labels, "open: no minimum before L/2"))
         axis.title.set_fontsize(9)
         axis.legend(fontsize=6, ncol=2)

@@ -603,20 +603,42 @@ def _claim_temperature(inputs: ClaimInputs) -> Claim:
     return claim
 
 
+def beta_checks(inputs: ClaimInputs, model: str, paper: float, paper_err: float, resolution: float,
+                expected: str) -> list[Check]:
+    """β of ``model`` against ``paper`` ± ``paper_err`` from both scaling forms, and the relation between them.
+
+    Three checks: β of the Olsson–Teitel fit γ/S = |Φ|^β f(S/|Φ|^Δ), β = b − a of Hatano's collapse of S (each
+    with stat and sys), and the relation β_OT = b − a the two forms imply, as the difference β_OT − (b − a)
+    against 0: stat √(stat_OT² + stat_Hatano²) (the fits share their points, so this overstates it), sys the
+    largest shift of the difference over the refits both forms share (``relation_systematics``).
+    """
+    ot = (inputs.payload or {}).get("olsson_teitel", {}).get(model)
+    row = exponent_row(inputs.payload, model, "shear_stress")
+    name = MODEL_NAME[model]
+    return [
+        compare(f"{name}, β of the Olsson–Teitel fit", cell(ot, "beta"), cell(ot, "beta_err"), cell(ot, "beta_sys"),
+                paper, paper_err, resolution, expected),
+        compare(f"{name}, β = b − a of the collapse of S", cell(row, "beta"), cell(row, "beta_err"),
+                cell(row, "beta_sys"), paper, paper_err, resolution, expected),
+        compare(f"{name}, β_OT − (b − a): the two forms' relation", cell(ot, "beta_difference"),
+                math.hypot(cell(ot, "beta_ot_err"), cell(ot, "beta_hatano_err")), cell(ot, "beta_difference_sys"),
+                0.0, 0.0, resolution, "0 (β = b − a)"),
+    ]
+
+
 def _claim_beta(inputs: ClaimInputs) -> Claim:
     claim = Claim(8, "Olsson–Teitel β = y_Φ/y_γ − y_Φ ≈ 0.7",
                   "Written in the Olsson–Teitel form, γ/S = |Φ|^β f(S/|Φ|^Δ) with Δ = y_Φ and β = b − a ≈ 0.7 here "
                   "(inertial dynamics), against 1.7 for overdamped dynamics.",
-                  "β = b − a of the collapse of S (bootstrap stat, sys as the exponents). The paper states 0.7 for the "
+                  "β from the Olsson–Teitel fit of S and β = b − a of Hatano's collapse of S (bootstrap stat, sys "
+                  "as the exponents), and the relation β_OT = b − a between the two. The paper states 0.7 for the "
                   "linear model; the Hertz value is Table I's b − a.")
     for model in inputs.models:
         a, a_err, b, b_err = PAPER_TABLE_I[(model, "shear_stress")]
-        row = exponent_row(inputs.payload, model, "shear_stress")
         paper = 0.7 if model == "linear" else b - a
         expected = f"{paper:.2g} ± {math.hypot(a_err, b_err):.2g}" + (" (Table I's b − a)" if model == "hertz" else "")
-        claim.checks.append(compare(f"{MODEL_NAME[model]}, β = b − a of S", cell(row, "beta"), cell(row, "beta_err"),
-                                    cell(row, "beta_sys"), paper, math.hypot(a_err, b_err), RESOLUTION["beta"],
-                                    expected))
+        claim.checks.extend(beta_checks(inputs, model, paper, math.hypot(a_err, b_err), RESOLUTION["beta"],
+                                        expected))
     return claim
 
 

@@ -18,6 +18,7 @@ from jamrheo.reproduce.claims import (
     Check,
     Claim,
     ClaimInputs,
+    beta_checks,
     cell,
     claim_correlation_length,
     compare,
@@ -37,31 +38,21 @@ PHI_J_WINDOW_3D = (0.645, 0.648)
 RESOLUTION = {"beta": 0.25, "delta": 0.25, "phi_j": 0.01}
 
 
-def _beta_checks(inputs: ClaimInputs, model: str, paper: tuple[float, float], expected: str) -> list[Check]:
-    ot = (inputs.payload or {}).get("olsson_teitel", {}).get(model)
-    row = exponent_row(inputs.payload, model, "shear_stress")
-    name = MODEL_NAME[model]
-    return [
-        compare(f"{name}, β of the Olsson–Teitel fit", cell(ot, "beta"), cell(ot, "beta_err"), cell(ot, "beta_sys"),
-                *paper, RESOLUTION["beta"], expected),
-        compare(f"{name}, β = b − a of the collapse of S", cell(row, "beta"), cell(row, "beta_err"),
-                cell(row, "beta_sys"), *paper, RESOLUTION["beta"], expected),
-    ]
-
-
 def _claim_beta(inputs: ClaimInputs, dimension: int) -> Claim:
     if dimension == 3:
         claim = Claim(1, "β ≈ 1.7 for 3D overdamped dynamics (Hatano, unpublished)",
                       "“We indeed obtain β ≃ 1.7 for a three dimensional system with overdamp dynamics, which is to be "
                       "presented elsewhere.” (no data shown)",
                       "β from the Olsson–Teitel fit of S and b − a of Hatano's collapse of S (each with stat and "
-                      "sys), against 1.7 ± 0.2 (Olsson–Teitel's 2D error, the only one stated).")
+                      "sys), against 1.7 ± 0.2 (Olsson–Teitel's 2D error, the only one stated), and the relation "
+                      "β_OT = b − a between the two.")
     else:
         claim = Claim(1, "β = 1.7 ± 0.2 (Olsson–Teitel, 2D overdamped)",
                       "Olsson and Teitel, PRL 99, 178001 (2007): γ/S = |Φ|^β f(S/|Φ|^Δ) with β = 1.7 ± 0.2.",
-                      "β from the Olsson–Teitel fit of S and b − a of Hatano's collapse of S.")
+                      "β from the Olsson–Teitel fit of S and b − a of Hatano's collapse of S, and the relation "
+                      "β_OT = b − a between the two.")
     for model in inputs.models:
-        claim.checks.extend(_beta_checks(inputs, model, OT_BETA, "1.7 ± 0.2"))
+        claim.checks.extend(beta_checks(inputs, model, *OT_BETA, RESOLUTION["beta"], "1.7 ± 0.2"))
     return claim
 
 

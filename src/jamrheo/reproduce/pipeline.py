@@ -455,7 +455,7 @@ def analyze_and_report(
 
 def _rheology_figures(rows: list[dict[str, Any]], campaign: Any, phi_j: float, figures_dir: Path
                       ) -> list[tuple[Path, str, str]]:
-    """The μ(I) (overdamped: μ(J)) and ξ(γ) figures: (png, title, caption) of those that have data."""
+    """The μ(I) (overdamped: μ(J)), ξ(γ) and ξ(|Φ|) figures: (png, title, caption) of those that have data."""
     from jamrheo.analysis.collapse import CollapseError
     from jamrheo.analysis.mu_i import MuIFit, fit_mu_i, mu_i_data
     from jamrheo.analysis.rheology_plots import correlation_length_figure, mu_i_figure
@@ -481,8 +481,15 @@ def _rheology_figures(rows: list[dict[str, Any]], campaign: Any, phi_j: float, f
     xi = correlation_length_figure(rows, models, figures_dir / "correlation_length", panel_labels=True)
     if xi is not None:
         drawn.append((xi[0], "Correlation length ξ against γ",
-                      "ξ from the minimum of the transverse velocity correlation C(Δy) (claim 9); open symbols: no "
-                      "minimum before L/2 (ξ ≥ L/2); dotted: L/2; dashed: Hatano's γ^−0.25."))
+                      "ξ from the minimum of the transverse velocity correlation C(Δy) (the correlation-length "
+                      "claim); open symbols: no minimum before L/2 (ξ ≥ L/2); dotted: L/2; dashed: Hatano's "
+                      "γ^−0.25."))
+    xi_density = correlation_length_figure(rows, models, figures_dir / "correlation_length_density",
+                                           panel_labels=True, against="density", phi_j=phi_j)
+    if xi_density is not None:
+        drawn.append((xi_density[0], "Correlation length ξ against |Φ| below φ_J",
+                      f"ξ against |Φ| = φ_J − φ (φ_J = {phi_j:g}), one curve per γ; open symbols: no minimum "
+                      "before L/2; dotted: L/2; dashed: the |Φ|^−0.5 Hatano derives from his exponents."))
     return drawn
 
 

@@ -197,6 +197,12 @@ def _build(name: str, source: str, raw: dict[str, Any], campaign_text: str | Non
         raise PresetError(f"--preset: {source}: {format_validation_error(error, flags=False)}") from None
     except TypeError as error:  # e.g. a [reproduce] that is not a table
         raise PresetError(f"--preset: {source}: {error}") from None
+    if campaign.dim == 2 and campaign.dynamics == "inertial":
+        # the inertial claims, static packings and Table I are Hatano's, for 3D spheres; the 2D claims are
+        # Olsson and Teitel's, for overdamped disks
+        raise PresetError(f"--preset: {source}: dim = 2 needs dynamics = \"overdamped\" (the 2D claims are Olsson "
+                          "and Teitel's, for overdamped disks; Hatano's inertial claims are for 3D spheres); "
+                          "run 2D inertial campaigns with jamrheo sweep and jamrheo analyze")
     if campaign_text is None or _parse(campaign_text, source) != raw:
         campaign_text = dump_toml(raw)
     return Preset(name, source, campaign, campaign_text, options)

@@ -87,6 +87,8 @@ def correlation_length_figure(rows: list[dict[str, Any]], models: list[str], tar
         return float(row["phi"]) if by_rate else float(np.log10(float(row["rate"])))
 
     plt = _pyplot()
+    from matplotlib.ticker import NullFormatter  # after _pyplot, which chooses the backend
+
     figure, axes = plt.subplots(1, len(models), figsize=(5.0 * len(models), 4.2), squeeze=False)
     colours = _colours(np.array([group(row) for row in with_xi]))
     exponent, guide_label = (-0.25, r"$\gamma^{-0.25}$") if by_rate else (-0.5, r"$|\Phi|^{-0.5}$")
@@ -116,6 +118,7 @@ def correlation_length_figure(rows: list[dict[str, Any]], models: list[str], tar
         x_label = r"shear rate $\gamma$" if by_rate else rf"$|\Phi| = \phi_J - \phi$ ($\phi_J$ = {phi_j:g})"
         axis.set(xscale="log", yscale="log", xlabel=x_label, ylabel=r"correlation length $\xi$",
                  title=_title(index, model, panel_labels, "open: no minimum before L/2"))
+        axis.xaxis.set_minor_formatter(NullFormatter())  # a decade or two: minor labels would overlap
         axis.title.set_fontsize(9)
         axis.legend(fontsize=6, ncol=2)
     figure.tight_layout()

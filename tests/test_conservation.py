@@ -43,6 +43,8 @@ def test_energy_is_conserved_without_damping_or_shear(model_name, dim):
         energies.append(total_energy())
     assert simulation.step == 10_000
     assert simulation.n_rebuilds > 0  # the test must cross neighbour-list rebuilds
+    if dim == 2:
+        assert np.all(system.positions[:, 0] == 0.0) and np.all(simulation.peculiar_velocities[:, 0] == 0.0)
     # issue #2: relative drift below 1e-4 over 1e4 steps
     assert abs(energies[-1] - initial) / initial < 1e-4
     assert np.max(np.abs(np.array(energies) - initial)) / initial < 1e-4

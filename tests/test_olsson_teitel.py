@@ -78,18 +78,21 @@ def test_relation_to_hatano_fit_holds_within_the_combined_error():
 
 
 def test_relation_systematics_pair_the_refits_by_name_and_take_the_largest_shift():
-    """Only refits counted and fitted in both forms enter; each gives its own beta_OT - (b - a) and Delta_OT - a."""
+    """Only refits counted and fitted in both forms enter (uncounted in either, unfitted, or in one form only: left
+    out); each gives its own beta_OT - (b - a) and Delta_OT - a."""
     nominal = {"beta_difference": 0.02, "delta_difference": -0.01}
     nan = math.nan
     ot = Systematics([Variant("window", 1.75, 1.25, 0.646, 1.0, 30),          # beta, Delta
                       Variant("rates", 1.60, 1.20, 0.646, 1.0, 25),
                       Variant("correction", 2.50, 1.00, 0.646, 1.0, 30, counted=False, note="omega at bound"),
                       Variant("marked", nan, nan, nan, nan, 4, counted=False, note="too little data left"),
-                      Variant("only in OT", 9.0, 9.0, 0.646, 1.0, 30)])
+                      Variant("only in OT", 9.0, 9.0, 0.646, 1.0, 30),
+                      Variant("phi_J fitted", 5.0, 5.0, 0.64, 1.0, 30)])
     hatano = Systematics([Variant("window", 1.20, 2.90, 0.646, 1.0, 30),      # a, b: b - a = 1.70
                           Variant("rates", 1.25, 2.95, 0.646, 1.0, 25),       # b - a = 1.70
                           Variant("correction", 1.0, 2.0, 0.646, 1.0, 30),
-                          Variant("marked", 1.2, 2.9, 0.646, 1.0, 28)])
+                          Variant("marked", 1.2, 2.9, 0.646, 1.0, 28),
+                          Variant("phi_J fitted", 1.2, 2.9, 0.62, 1.0, 30, counted=False, note="at a bound")])
     result = relation_systematics(nominal, ot, hatano)
     assert result["relation_variants"] == 2
     # window: 1.75 - 1.70 = 0.05 (shift 0.03); rates: 1.60 - 1.70 = -0.10 (shift 0.12)

@@ -100,6 +100,13 @@ def test_a_slope_the_box_may_censor_is_undetermined_and_the_density_slope_takes_
     assert sparse_check.verdict == UNDETERMINED and "no rate has a ξ at 3 densities" in sparse_check.reason
 
 
+def test_the_xi_figures_guides_are_the_slopes_the_claims_judge():
+    from jamrheo.analysis.rheology_plots import GUIDE_EXPONENTS
+    from jamrheo.reproduce.claims import XI_DENSITY_EXPONENT, XI_RATE_EXPONENT
+
+    assert GUIDE_EXPONENTS == {"rate": XI_RATE_EXPONENT, "density": XI_DENSITY_EXPONENT}
+
+
 def test_shipped_overdamped_presets_are_what_the_issue_asks():
     three_d, two_d = load_preset("overdamped-3d"), load_preset("ot2d")
     assert (three_d.campaign.dynamics, three_d.campaign.dim) == ("overdamped", 3)

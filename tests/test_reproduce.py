@@ -266,6 +266,17 @@ def paper_like_payload(shift=0.0, error=0.03, systematic=0.02, relation_offset=0
             "olsson_teitel": olsson_teitel}
 
 
+def unsure_payloads(relation_offset):
+    """Paper-like payloads whose relation check cannot be judged: no sys of the difference (no shared refit), or
+    a sys of 0.2 (above the relation's resolution 0.15)."""
+    no_sys = paper_like_payload(relation_offset=relation_offset)
+    wide = paper_like_payload(relation_offset=relation_offset)
+    for model in no_sys["olsson_teitel"]:
+        no_sys["olsson_teitel"][model]["beta_difference_sys"] = math.nan
+        wide["olsson_teitel"][model]["beta_difference_sys"] = 0.2
+    return [no_sys, wide]
+
+
 def _static_packings(exponents, seeds=4, phis=(0.66, 0.67, 0.68, 0.69, 0.70, 0.72)):
     rng = np.random.default_rng(1)
     packings = []
@@ -319,6 +330,12 @@ def test_claims_disagree_with_shifted_exponents_and_are_undetermined_without_an_
     relation = [check for check in broken[8].checks if "relation" in check.label]
     assert [check.verdict for check in relation] == [DISAGREES, DISAGREES] and broken[8].verdict == DISAGREES
     assert relation[0].stat == pytest.approx(math.hypot(0.03, 0.03)) and relation[0].sys == 0.02
+    # without a sys of the difference, or with a difference too uncertain to test the relation: undetermined
+    for entry in unsure_payloads(0.2):
+        claims = _claims(tmp_path, entry)
+        relation = [check for check in claims[8].checks if "relation" in check.label]
+        assert [check.verdict for check in relation] == [UNDETERMINED, UNDETERMINED]
+        assert claims[8].verdict == UNDETERMINED
     missing = _claims(tmp_path, None)
     for number in (3, 4, 6, 8):
         assert missing[number].verdict == UNDETERMINED

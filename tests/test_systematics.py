@@ -195,8 +195,16 @@ def test_analyze_reports_stat_and_sys_marked_points_and_combines_seeds(tmp_path)
         header = next(csv.reader(handle))
     assert header[:6] == ["observable", "model", "a", "a_err", "b", "b_err"]
     assert {"a_sys", "b_sys", "phi_j_sys", "chi2_red", "dof", "n_marked"} <= set(header)
+    # the Olsson-Teitel fit of the same S, its refits paired with Hatano's by name: the relation has its own sys
+    ot = payload["olsson_teitel"]["linear"]
+    shared = {variant["name"] for variant in ot["systematics"] if variant["counted"]} & {
+        variant["name"] for variant in payload["systematics"]["linear/shear_stress"] if variant["counted"]}
+    assert ot["relation_variants"] >= 5 and ot["relation_variants"] <= len(shared)
+    assert math.isfinite(ot["beta_difference_sys"]) and ot["beta_difference_sys"] > 0
+    assert math.isfinite(ot["delta_difference_sys"])
     text = format_table(payload)
     assert "± stat ± sys" in text and "marked (inflate) linear/shear_stress" in text
+    assert "difference sys" in text
 
 
 def test_combined_rows_take_the_worst_flag_and_refuse_runs_of_other_inputs():

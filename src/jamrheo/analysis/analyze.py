@@ -162,15 +162,18 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
             marked[key] = {"policy": options.marked, "points": listed}
             if observable == "shear_stress":
                 try:
+                    # the same options as Hatano's fit (correction included), so that the relation compares
+                    # one model in two forms and the two forms' refits pair by name
                     ot = fit_olsson_teitel(data, fit.phi_j, options.bootstrap, options.seed,
                                            fit_phi_j=options.fit_phi_j, start=(fit.beta, fit.a),
-                                           resample=options.resample)
+                                           resample=options.resample, correction=options.correction)
                     olsson_teitel[model] = {**ot.as_row(), **olsson_teitel_relation(ot, fit),
                                             "excluded": ot.excluded}
                     if options.systematics:
                         # "phi_J fixed at the start" holds the same phi_J in both forms' variants
                         ot_errors, ot_variants = olsson_teitel_systematics(raw, ot, options.phi_j,
-                                                                           options.fit_phi_j, options.marked)
+                                                                           options.fit_phi_j, options.marked,
+                                                                           correction=options.correction)
                         olsson_teitel[model].update(ot_errors)
                         olsson_teitel[model].update(relation_systematics(olsson_teitel[model], ot_variants,
                                                                          variants))

@@ -195,19 +195,22 @@ def fit_olsson_teitel(
     start: tuple[float, float] | None = None,
     resample: str = "errors",
     min_slope: float = MIN_SLOPE,
+    correction: bool = False,
 ) -> OlssonTeitelFit:
     """Fit beta and Delta of gamma / S = |Phi|**beta f_pm(S / |Phi|**Delta) to the shear-stress data ``data_s``.
 
     The change of variables and the points left out: module docstring. Works for any dynamics and dimension
     (inertial, overdamped; 2D, 3D): only the flow curves S(phi, gamma) enter. ``phi_j``, ``fit_phi_j``,
-    ``bootstrap``, ``seed``, ``resample``: as for ``fit_collapse``; ``start``: (beta, Delta) to start from,
+    ``bootstrap``, ``seed``, ``resample``, ``correction`` (gamma / S times 1 + c |Phi|^omega): as for
+    ``fit_collapse``; ``start``: (beta, Delta) to start from,
     e.g. (b - a, a) of Hatano's fit (default: the best point of ``fit_collapse``'s coarse grid). Raises
     CollapseError when, after the points with unresolved slopes are left out, a branch lacks 2 densities with
     2 rates each.
     """
     transform = olsson_teitel_data(data_s, min_slope)
     try:
-        fit = fit_collapse(transform.data, phi_j, fit_phi_j, bootstrap, seed, start=start, resample=resample)
+        fit = fit_collapse(transform.data, phi_j, fit_phi_j, bootstrap, seed, start=start, resample=resample,
+                           correction=correction)
     except CollapseError as error:
         raise CollapseError(
             f"Olsson-Teitel form of {data_s.observable} ({len(transform.excluded)} of {data_s.phi.size} points left "
@@ -225,19 +228,20 @@ def olsson_teitel_refit(data_s: ScalingData, phi_j: float, fit_phi_j: bool, star
 
 def olsson_teitel_systematics(
     raw_s: ScalingData, ot_fit: OlssonTeitelFit, phi_j_start: float, fit_phi_j: bool, marked_policy: str,
-    min_slope: float = MIN_SLOPE,
+    min_slope: float = MIN_SLOPE, correction: bool = False,
 ) -> tuple[dict[str, float], Systematics]:
     """Systematic errors of beta, Delta (and phi_J, where fitted) of ``ot_fit``: the largest shift over the variants.
 
     ``raw_s``: the shear stress before the marked-point policy ``marked_policy`` (``ot_fit`` is the fit of
     ``handle_marked(raw_s, marked_policy)``, with ``min_slope``); ``phi_j_start``: the phi_J held in the
     variants that fix it (with ``fit_phi_j``, the "phi_J fixed at the start" one; ``analyze`` passes the
-    starting phi_J of Hatano's fit, so that both forms' variants hold the same value). The nominal OT fit has
-    no correction to scaling; its variant with one counts under the rules of ``analysis.systematics``.
+    starting phi_J of Hatano's fit, so that both forms' variants hold the same value). ``correction``: whether
+    ``ot_fit`` has a correction to scaling (``fit_olsson_teitel(..., correction=)``); the variant that toggles
+    it counts under the rules of ``analysis.systematics``.
     Returns {beta_sys, delta_sys, phi_j_sys} (NaN where no variant could be fitted; phi_j_sys NaN unless phi_J
     is fitted) and the variants themselves (their a, b are beta, Delta: ``variant_rows`` names them so).
     """
-    variants = systematic_variants(raw_s, ot_fit.collapse, phi_j_start, fit_phi_j, False, marked_policy,
+    variants = systematic_variants(raw_s, ot_fit.collapse, phi_j_start, fit_phi_j, correction, marked_policy,
                                    refit=partial(olsson_teitel_refit, min_slope=min_slope))
     errors = variants.errors(ot_fit.collapse, phi_j_fitted=fit_phi_j)
     return {"beta_sys": errors["a_sys"], "delta_sys": errors["b_sys"], "phi_j_sys": errors["phi_j_sys"]}, variants
@@ -254,7 +258,8 @@ def relation_systematics(relation: dict[str, float], ot_variants: Systematics,
     """Systematic errors of the differences of ``olsson_teitel_relation``, from the refits both forms share.
 
     The two forms' refits carry the same names (``olsson_teitel_systematics`` and ``systematic_variants`` make
-    the same choices of |Phi| window, rates, phi_J, correction and marked points). For each refit counted and
+    the same choices of |Phi| window, rates, phi_J, correction and marked points, when both nominal fits are
+    made with the same options, as ``analyze`` makes them). For each refit counted and
     fitted in both, the difference beta_ot - (b - a) (and Delta_ot - a) is recomputed; ``beta_difference_sys``
     and ``delta_difference_sys`` are the largest shifts of those from the nominal differences, the same
     definition as every other *_sys. So a difference that the analysis choices move more than its statistical

@@ -8,6 +8,7 @@ rheology over the range of the flowing points it was fitted to, dashed beyond.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -62,14 +63,20 @@ def mu_i_figure(datasets: Mapping[str, MuIData], fits: Mapping[str, MuIFit | Non
     return _save(figure, target)
 
 
+#: the guides' slopes: Hatano's xi ~ gamma^-0.25 (from earlier work) and xi ~ |Phi|^-0.5 (derived from his
+#: exponents), the statements ``reproduce.claims`` judges (XI_RATE_EXPONENT, XI_DENSITY_EXPONENT)
+GUIDE_EXPONENTS = {"rate": -0.25, "density": -0.5}
+
+
 def correlation_length_figure(rows: list[dict[str, Any]], models: list[str], target: Path,
                               panel_labels: bool = False, against: str = "rate",
                               phi_j: float = 0.646) -> list[Path] | None:
     """ξ per model against γ (``against`` = "rate": one colour per φ, a γ^−0.25 guide, Hatano's statement) or
     against |Φ| = φ_J − φ below φ_J (``against`` = "density": one colour per γ, a |Φ|^−0.5 guide, the slope
-    Hatano derives). Filled: an interior minimum of C; open: no minimum before L/2, ξ only a lower bound; the box
-    limit L/2 dotted. Writes ``target`` as PNG and PDF and returns the paths; None when no row has a ξ (runs made
-    before it was measured) or, against |Φ|, none lies below ``phi_j``."""
+    Hatano derives). ``rows``: a results table with seeds combined (one row per state point). Filled: an
+    interior minimum of C; open: no minimum before L/2, ξ only a lower bound; the box limit L/2 dotted. Writes
+    ``target`` as PNG and PDF and returns the paths; None when no row has a ξ (runs made before it was measured)
+    or, against |Φ|, none lies below ``phi_j``."""
     from jamrheo.analysis.table import model_of
 
     if against not in ("rate", "density"):
@@ -91,7 +98,8 @@ def correlation_length_figure(rows: list[dict[str, Any]], models: list[str], tar
 
     figure, axes = plt.subplots(1, len(models), figsize=(5.0 * len(models), 4.2), squeeze=False)
     colours = _colours(np.array([group(row) for row in with_xi]))
-    exponent, guide_label = (-0.25, r"$\gamma^{-0.25}$") if by_rate else (-0.5, r"$|\Phi|^{-0.5}$")
+    exponent = GUIDE_EXPONENTS[against]
+    guide_label = rf"$\gamma^{{{exponent:g}}}$" if by_rate else rf"$|\Phi|^{{{exponent:g}}}$"
     for index, (axis, model) in enumerate(zip(axes[0], models, strict=True)):
         chosen = [row for row in with_xi if model_of(row) == model]
         for key in sorted({group(row) for row in chosen}):
@@ -118,8 +126,11 @@ def correlation_length_figure(rows: list[dict[str, Any]], models: list[str], tar
         x_label = r"shear rate $\gamma$" if by_rate else rf"$|\Phi| = \phi_J - \phi$ ($\phi_J$ = {phi_j:g})"
         axis.set(xscale="log", yscale="log", xlabel=x_label, ylabel=r"correlation length $\xi$",
                  title=_title(index, model, panel_labels, "open: no minimum before L/2"))
-        axis.xaxis.set_minor_formatter(NullFormatter())  # a decade or two: minor labels would overlap
+        if chosen and math.floor(math.log10(span.max())) >= math.ceil(math.log10(span.min())):
+            # a power of ten on the axis labels it; the minor labels of a decade or two would overlap
+            axis.xaxis.set_minor_formatter(NullFormatter())
         axis.title.set_fontsize(9)
-        axis.legend(fontsize=6, ncol=2)
+        if chosen:  # an empty panel has nothing to list (and legend() would warn)
+            axis.legend(fontsize=6, ncol=2)
     figure.tight_layout()
     return _save(figure, target)

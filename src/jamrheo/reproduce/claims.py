@@ -45,6 +45,7 @@ RESOLUTION = {
     "static_exponent": 0.25,  # tells 1.0 (linear) from 1.5 (Hertz)
     "temperature_slope": 0.3,  # tells 1 (T ∝ γ) from 2 (Bagnold) or 0
     "beta": 0.3,             # tells 0.7 (inertial) from 1.7 (overdamped, Olsson & Teitel)
+    "beta_relation": 0.15,   # half of beta's: the two forms' beta must agree better than beta is judged
 }
 #: Two-sided tolerance in units of the combined error.
 Z_AGREE = 2.0
@@ -608,21 +609,34 @@ def beta_checks(inputs: ClaimInputs, model: str, paper: float, paper_err: float,
     """β of ``model`` against ``paper`` ± ``paper_err`` from both scaling forms, and the relation between them.
 
     Three checks: β of the Olsson–Teitel fit γ/S = |Φ|^β f(S/|Φ|^Δ), β = b − a of Hatano's collapse of S (each
-    with stat and sys), and the relation β_OT = b − a the two forms imply, as the difference β_OT − (b − a)
-    against 0: stat √(stat_OT² + stat_Hatano²) (the fits share their points, so this overstates it), sys the
-    largest shift of the difference over the refits both forms share (``relation_systematics``).
+    with stat and sys, against ``resolution``), and the relation β_OT = b − a the two forms imply, as the
+    difference β_OT − (b − a) against 0 (resolution ``RESOLUTION["beta_relation"]``). Its stat is
+    √(stat_OT² + stat_Hatano²), the fits taken as independent; its sys the largest shift of the difference over
+    the refits both forms share (``relation_systematics``), which carries what the two forms' different weighting
+    of the same points adds (on exact-scaling synthetic data the difference reached 2.2 stat σ: docs/analysis.md).
+    Without that sys the relation is undetermined, not judged on stat alone. The relation is part of the claim
+    as written (β in the Olsson–Teitel form *is* b − a), so a broken relation makes the claim disagree.
     """
     ot = (inputs.payload or {}).get("olsson_teitel", {}).get(model)
     row = exponent_row(inputs.payload, model, "shear_stress")
     name = MODEL_NAME[model]
+    relation_label = f"{name}, β_OT − (b − a): the two forms' relation"
+    difference, difference_sys = cell(ot, "beta_difference"), cell(ot, "beta_difference_sys")
+    if _finite(difference) and not _finite(difference_sys):
+        relation = Check(relation_label, difference, math.hypot(cell(ot, "beta_ot_err"), cell(ot, "beta_hatano_err")),
+                         difference_sys, "0 (β = b − a)", UNDETERMINED,
+                         "no systematic error of the difference (no refit shared by both forms): the two forms "
+                         "weigh the points differently, so the statistical error alone would judge it too strictly")
+    else:
+        relation = compare(relation_label, difference,
+                           math.hypot(cell(ot, "beta_ot_err"), cell(ot, "beta_hatano_err")), difference_sys,
+                           0.0, 0.0, RESOLUTION["beta_relation"], "0 (β = b − a)")
     return [
         compare(f"{name}, β of the Olsson–Teitel fit", cell(ot, "beta"), cell(ot, "beta_err"), cell(ot, "beta_sys"),
                 paper, paper_err, resolution, expected),
         compare(f"{name}, β = b − a of the collapse of S", cell(row, "beta"), cell(row, "beta_err"),
                 cell(row, "beta_sys"), paper, paper_err, resolution, expected),
-        compare(f"{name}, β_OT − (b − a): the two forms' relation", cell(ot, "beta_difference"),
-                math.hypot(cell(ot, "beta_ot_err"), cell(ot, "beta_hatano_err")), cell(ot, "beta_difference_sys"),
-                0.0, 0.0, resolution, "0 (β = b − a)"),
+        relation,
     ]
 
 

@@ -27,20 +27,22 @@ def payload(beta, delta, phi_j, error=0.05):
             "olsson_teitel": {"linear": {"beta": beta, "beta_err": error, "beta_sys": 2 * error, "delta": delta,
                                          "delta_err": error, "delta_sys": 2 * error, "beta_difference": 0.0,
                                          "beta_ot_err": error, "beta_hatano_err": error,
-                                         "beta_difference_sys": error}}}
+                                         "beta_difference_sys": error, "delta_difference": 0.0,
+                                         "delta_ot_err": error, "a_hatano_err": error,
+                                         "delta_difference_sys": error}}}
 
 
 def test_overdamped_claims_agree_with_olsson_teitel_numbers_and_disagree_when_shifted():
     agreeing = evaluate_overdamped_claims(ClaimInputs([], payload(OT_BETA[0], OT_DELTA[0], OT_PHI_J), {}, OT_PHI_J,
                                                       ["linear"]), 2)
-    assert [claim.number for claim in agreeing] == [1, 2, 3, 4]
+    assert [claim.number for claim in agreeing] == [1, 2, 3, 4, 5]
     assert [claim.verdict for claim in agreeing[:3]] == [AGREES] * 3
     assert agreeing[3].verdict == UNDETERMINED  # no xi in an empty table
     ot_beta, ot_delta = agreeing[0].checks[0], agreeing[1].checks[0]  # the OT fit's checks carry its sys
     assert "Olsson–Teitel" in ot_beta.label and (ot_beta.stat, ot_beta.sys) == (0.05, 0.1)
     assert "Olsson–Teitel" in ot_delta.label and (ot_delta.stat, ot_delta.sys) == (0.05, 0.1)
-    relation = agreeing[0].checks[2]  # beta_OT = b - a, as a difference against 0
-    assert "relation" in relation.label and relation.value == 0.0 and relation.verdict == AGREES
+    relation = agreeing[4]  # beta_OT = b - a and Delta_OT = a, as differences against 0
+    assert [check.value for check in relation.checks] == [0.0, 0.0] and relation.verdict == AGREES
     inertial_like = evaluate_overdamped_claims(ClaimInputs([], payload(0.7, OT_DELTA[0], 0.80), {}, OT_PHI_J,
                                                            ["linear"]), 2)
     assert inertial_like[0].verdict == DISAGREES and inertial_like[2].verdict == DISAGREES
@@ -131,7 +133,7 @@ def test_2d_overdamped_reproduction_end_to_end(tmp_path):
                              str(out), "--workers", "2", "--quiet"], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     claims = json.loads((out / "claims.json").read_text())["claims"]
-    assert [claim["number"] for claim in claims] == [1, 2, 3, 4]
+    assert [claim["number"] for claim in claims] == [1, 2, 3, 4, 5]
     assert "Overdamped claims" in (out / "claims.md").read_text()
     assert not (out / "static_pressure.json").exists()  # a claim of the inertial paper only
     report = (out / "report.html").read_text()

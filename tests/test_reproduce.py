@@ -258,10 +258,12 @@ def paper_like_payload(shift=0.0, error=0.03, systematic=0.02, relation_offset=0
                      "dof": 40, "n_points": 63, "paper_a": a, "paper_a_err": a_err, "paper_b": b, "paper_b_err": b_err})
     olsson_teitel = {}
     for row in rows:
-        if row["observable"] == "shear_stress":  # the Olsson-Teitel form holds exactly: beta_OT = b - a
+        if row["observable"] == "shear_stress":  # the Olsson-Teitel form holds exactly: beta_OT = b - a, Delta = a
             olsson_teitel[row["model"]] = {
                 "beta": row["beta"], "beta_err": error, "beta_sys": systematic, "beta_ot_err": error,
-                "beta_hatano_err": error, "beta_difference": relation_offset, "beta_difference_sys": systematic}
+                "beta_hatano_err": error, "beta_difference": relation_offset, "beta_difference_sys": systematic,
+                "delta_ot_err": error, "a_hatano_err": error, "delta_difference": 0.0,
+                "delta_difference_sys": systematic}
     return {"exponents": rows, "options": {"phi_j": PAPER_PHI_J}, "errors": [], "bagnold": {},
             "olsson_teitel": olsson_teitel}
 
@@ -300,8 +302,9 @@ def _claims(tmp_path, payload, shift=0.0, static_exponents=None):
 
 def test_claims_agree_on_data_that_follow_the_paper(tmp_path):
     claims = _claims(tmp_path, paper_like_payload())
-    assert sorted(claims) == list(range(1, 10))  # the eight of the paper and the correlation length
-    for number in (1, 2, 3, 6, 7, 8):
+    # the eight of the paper, the correlation length and the relation between the two scaling forms
+    assert sorted(claims) == list(range(1, 11))
+    for number in (1, 2, 3, 6, 7, 8, 10):
         assert claims[number].verdict == AGREES, [(check.label, check.reason) for check in claims[number].checks]
     assert len(claims[3].checks) == 12
     # claim 5: the yield values of the table go as |Phi|^a exactly, and the static packings as |Phi|^alpha
@@ -324,18 +327,19 @@ def test_claims_disagree_with_shifted_exponents_and_are_undetermined_without_an_
                or "y'_Φ (" in check.label or "x_Φ (" in check.label)
     assert [check.verdict for check in shifted[5].checks if "static P" in check.label] == [DISAGREES, DISAGREES]
     assert shifted[8].verdict == DISAGREES  # beta = b - a moved by -0.6
-    assert [check.verdict for check in shifted[8].checks if "relation" in check.label] == [AGREES, AGREES]
+    assert shifted[10].verdict == AGREES  # both forms moved together: their relation still holds
     # the two forms' relation: beta_OT - (b - a) = 0.2 against sigma = sqrt(2 * 0.03^2 + 0.02^2) = 0.047 (4.2 sigma)
     broken = _claims(tmp_path, paper_like_payload(relation_offset=0.2))
-    relation = [check for check in broken[8].checks if "relation" in check.label]
-    assert [check.verdict for check in relation] == [DISAGREES, DISAGREES] and broken[8].verdict == DISAGREES
+    relation = [check for check in broken[10].checks if "β_OT" in check.label]
+    assert [check.verdict for check in relation] == [DISAGREES, DISAGREES] and broken[10].verdict == DISAGREES
     assert relation[0].stat == pytest.approx(math.hypot(0.03, 0.03)) and relation[0].sys == 0.02
+    assert broken[8].verdict == AGREES  # each form's beta still agrees with 0.7: the relation is its own claim
     # without a sys of the difference, or with a difference too uncertain to test the relation: undetermined
     for entry in unsure_payloads(0.2):
         claims = _claims(tmp_path, entry)
-        relation = [check for check in claims[8].checks if "relation" in check.label]
+        relation = [check for check in claims[10].checks if "β_OT" in check.label]
         assert [check.verdict for check in relation] == [UNDETERMINED, UNDETERMINED]
-        assert claims[8].verdict == UNDETERMINED
+        assert claims[10].verdict == UNDETERMINED
     missing = _claims(tmp_path, None)
     for number in (3, 4, 6, 8):
         assert missing[number].verdict == UNDETERMINED
@@ -458,7 +462,7 @@ def test_reproduce_end_to_end_then_resume_without_rerunning(tmp_path):
     for number in range(1, 6):
         assert (out / "figures" / f"fig{number}.png").exists() and (out / "figures" / f"fig{number}.pdf").exists()
     claims = json.loads((out / "claims.json").read_text())["claims"]
-    assert [claim["number"] for claim in claims] == list(range(1, 10))
+    assert [claim["number"] for claim in claims] == list(range(1, 11))
     assert all(claim["verdict"] in (AGREES, DISAGREES, UNDETERMINED) for claim in claims)
     markdown = (out / "claims.md").read_text()
     assert "| 8 |" in markdown

@@ -45,7 +45,7 @@ RESOLUTION = {
     "static_exponent": 0.25,  # tells 1.0 (linear) from 1.5 (Hertz)
     "temperature_slope": 0.3,  # tells 1 (T ∝ γ) from 2 (Bagnold) or 0
     "beta": 0.3,             # tells 0.7 (inertial) from 1.7 (overdamped, Olsson & Teitel)
-    "beta_relation": 0.15,   # half of beta's: the two forms' beta must agree better than beta is judged
+    "beta_relation": 0.15,   # half of beta's: the two forms must agree better than beta itself is judged
 }
 #: Two-sided tolerance in units of the combined error.
 Z_AGREE = 2.0
@@ -606,38 +606,56 @@ def _claim_temperature(inputs: ClaimInputs) -> Claim:
 
 def beta_checks(inputs: ClaimInputs, model: str, paper: float, paper_err: float, resolution: float,
                 expected: str) -> list[Check]:
-    """β of ``model`` against ``paper`` ± ``paper_err`` from both scaling forms, and the relation between them.
-
-    Three checks: β of the Olsson–Teitel fit γ/S = |Φ|^β f(S/|Φ|^Δ), β = b − a of Hatano's collapse of S (each
-    with stat and sys, against ``resolution``), and the relation β_OT = b − a the two forms imply, as the
-    difference β_OT − (b − a) against 0 (resolution ``RESOLUTION["beta_relation"]``). Its stat is
-    √(stat_OT² + stat_Hatano²), the fits taken as independent; its sys the largest shift of the difference over
-    the refits both forms share (``relation_systematics``), which carries what the two forms' different weighting
-    of the same points adds (on exact-scaling synthetic data the difference reached 2.2 stat σ: docs/analysis.md).
-    Without that sys the relation is undetermined, not judged on stat alone. The relation is part of the claim
-    as written (β in the Olsson–Teitel form *is* b − a), so a broken relation makes the claim disagree.
-    """
+    """β of ``model`` against ``paper`` ± ``paper_err`` from both scaling forms: the Olsson–Teitel fit
+    γ/S = |Φ|^β f(S/|Φ|^Δ) and β = b − a of Hatano's collapse of S, each with stat and sys."""
     ot = (inputs.payload or {}).get("olsson_teitel", {}).get(model)
     row = exponent_row(inputs.payload, model, "shear_stress")
     name = MODEL_NAME[model]
-    relation_label = f"{name}, β_OT − (b − a): the two forms' relation"
-    difference, difference_sys = cell(ot, "beta_difference"), cell(ot, "beta_difference_sys")
-    if _finite(difference) and not _finite(difference_sys):
-        relation = Check(relation_label, difference, math.hypot(cell(ot, "beta_ot_err"), cell(ot, "beta_hatano_err")),
-                         difference_sys, "0 (β = b − a)", UNDETERMINED,
-                         "no systematic error of the difference (no refit shared by both forms): the two forms "
-                         "weigh the points differently, so the statistical error alone would judge it too strictly")
-    else:
-        relation = compare(relation_label, difference,
-                           math.hypot(cell(ot, "beta_ot_err"), cell(ot, "beta_hatano_err")), difference_sys,
-                           0.0, 0.0, RESOLUTION["beta_relation"], "0 (β = b − a)")
     return [
         compare(f"{name}, β of the Olsson–Teitel fit", cell(ot, "beta"), cell(ot, "beta_err"), cell(ot, "beta_sys"),
                 paper, paper_err, resolution, expected),
         compare(f"{name}, β = b − a of the collapse of S", cell(row, "beta"), cell(row, "beta_err"),
                 cell(row, "beta_sys"), paper, paper_err, resolution, expected),
-        relation,
     ]
+
+
+#: the relation's differences: (key in the payload's olsson_teitel entry, the two errors combined, label)
+_RELATION_TERMS = (
+    ("beta", "beta_ot_err", "beta_hatano_err", "β_OT − (b − a)", "0 (β = b − a)"),
+    ("delta", "delta_ot_err", "a_hatano_err", "Δ_OT − a", "0 (Δ = a)"),
+)
+
+
+def claim_scaling_forms(inputs: ClaimInputs, number: int) -> Claim:
+    """The two scaling forms are one hypothesis: β_OT = b − a and Δ_OT = a between the Olsson–Teitel fit and
+    Hatano's collapse of the same S (issue #9's check of the relation).
+
+    Each difference against 0 (resolution ``RESOLUTION["beta_relation"]``). Its stat is √(stat_OT² +
+    stat_Hatano²), the fits taken as independent; its sys the largest shift of the difference over the refits
+    both forms share (``relation_systematics``), which carries what the forms' different weighting of the same
+    points adds (on exact-scaling synthetic data the difference reached 2.2 stat σ: docs/analysis.md). Without
+    that sys a difference is undetermined, not judged on stat alone.
+    """
+    claim = Claim(number, "One scaling hypothesis in two forms: β_OT = b − a and Δ_OT = a",
+                  "Hatano's S = |Φ|^a F(γ/|Φ|^b), rewritten as Olsson and Teitel's γ/S = |Φ|^β f(S/|Φ|^Δ), gives "
+                  "β = b − a and Δ = a (the paper's Eq. 8 and its discussion).",
+                  "Both forms fitted to the same S: the differences β_OT − (b − a) and Δ_OT − a against 0 (stat of "
+                  "both fits combined, sys the largest shift over the refits both forms share).")
+    for model in inputs.models:
+        ot = (inputs.payload or {}).get("olsson_teitel", {}).get(model)
+        for key, ot_err, hatano_err, symbol, expected in _RELATION_TERMS:
+            label = f"{MODEL_NAME[model]}, {symbol}"
+            difference, difference_sys = cell(ot, f"{key}_difference"), cell(ot, f"{key}_difference_sys")
+            stat = math.hypot(cell(ot, ot_err), cell(ot, hatano_err))
+            if _finite(difference) and not _finite(difference_sys):
+                claim.checks.append(Check(label, difference, stat, difference_sys, expected, UNDETERMINED,
+                                          "no systematic error of the difference (no refit shared by both "
+                                          "forms): the forms weigh the points differently, so the statistical "
+                                          "error alone would judge it too strictly"))
+            else:
+                claim.checks.append(compare(label, difference, stat, difference_sys, 0.0, 0.0,
+                                            RESOLUTION["beta_relation"], expected))
+    return claim
 
 
 def _claim_beta(inputs: ClaimInputs) -> Claim:
@@ -645,7 +663,7 @@ def _claim_beta(inputs: ClaimInputs) -> Claim:
                   "Written in the Olsson–Teitel form, γ/S = |Φ|^β f(S/|Φ|^Δ) with Δ = y_Φ and β = b − a ≈ 0.7 here "
                   "(inertial dynamics), against 1.7 for overdamped dynamics.",
                   "β from the Olsson–Teitel fit of S and β = b − a of Hatano's collapse of S (bootstrap stat, sys "
-                  "as the exponents), and the relation β_OT = b − a between the two. The paper states 0.7 for the "
+                  "as the exponents; the relation between the two is claim 10). The paper states 0.7 for the "
                   "linear model; the Hertz value is Table I's b − a.")
     for model in inputs.models:
         a, a_err, b, b_err = PAPER_TABLE_I[(model, "shear_stress")]
@@ -770,7 +788,8 @@ def claim_correlation_length(inputs: ClaimInputs, number: int) -> Claim:
 
 
 def evaluate_claims(inputs: ClaimInputs) -> list[Claim]:
-    """The eight claims of the paper, in its order, and the correlation length (claim 9, the paper's last)."""
+    """The eight claims of the paper, in its order, the correlation length (claim 9, the paper's last) and the
+    relation between the two scaling forms (claim 10, implied by the paper's Eq. 8)."""
     curves: dict[str, dict[str, YieldCurve]] = {}
     for observable in ("shear_stress", "pressure_zz"):
         for model in inputs.models:
@@ -787,6 +806,7 @@ def evaluate_claims(inputs: ClaimInputs) -> list[Claim]:
         lambda: _claim_temperature(inputs),
         lambda: _claim_beta(inputs),
         lambda: claim_correlation_length(inputs, 9),
+        lambda: claim_scaling_forms(inputs, 10),
     ]
     return [build() for build in builders]
 

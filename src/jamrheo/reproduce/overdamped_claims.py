@@ -21,6 +21,7 @@ from jamrheo.reproduce.claims import (
     beta_checks,
     cell,
     claim_correlation_length,
+    claim_scaling_forms,
     compare,
     exponent_row,
     within,
@@ -44,13 +45,13 @@ def _claim_beta(inputs: ClaimInputs, dimension: int) -> Claim:
                       "“We indeed obtain β ≃ 1.7 for a three dimensional system with overdamp dynamics, which is to be "
                       "presented elsewhere.” (no data shown)",
                       "β from the Olsson–Teitel fit of S and b − a of Hatano's collapse of S (each with stat and "
-                      "sys), against 1.7 ± 0.2 (Olsson–Teitel's 2D error, the only one stated), and the relation "
-                      "β_OT = b − a between the two.")
+                      "sys), against 1.7 ± 0.2 (Olsson–Teitel's 2D error, the only one stated); the relation "
+                      "between the two is claim 5.")
     else:
         claim = Claim(1, "β = 1.7 ± 0.2 (Olsson–Teitel, 2D overdamped)",
                       "Olsson and Teitel, PRL 99, 178001 (2007): γ/S = |Φ|^β f(S/|Φ|^Δ) with β = 1.7 ± 0.2.",
-                      "β from the Olsson–Teitel fit of S and b − a of Hatano's collapse of S, and the relation "
-                      "β_OT = b − a between the two.")
+                      "β from the Olsson–Teitel fit of S and b − a of Hatano's collapse of S; the relation between "
+                      "the two is claim 5.")
     for model in inputs.models:
         claim.checks.extend(beta_checks(inputs, model, *OT_BETA, RESOLUTION["beta"], "1.7 ± 0.2"))
     return claim
@@ -101,6 +102,6 @@ def _claim_phi_j(inputs: ClaimInputs, dimension: int) -> Claim:
 
 
 def evaluate_overdamped_claims(inputs: ClaimInputs, dimension: int) -> list[Claim]:
-    """The overdamped presets' claims: β, Δ, φ_J and ξ."""
+    """The overdamped presets' claims: β, Δ, φ_J, ξ and the relation between the two scaling forms."""
     return [_claim_beta(inputs, dimension), _claim_delta(inputs, dimension), _claim_phi_j(inputs, dimension),
-            claim_correlation_length(inputs, 4)]
+            claim_correlation_length(inputs, 4), claim_scaling_forms(inputs, 5)]

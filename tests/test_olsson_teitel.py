@@ -16,7 +16,7 @@ from jamrheo.analysis.olsson_teitel import (
     relation_systematics,
     variant_rows,
 )
-from jamrheo.analysis.systematics import Systematics, Variant
+from jamrheo.analysis.systematics import Systematics, Variant, systematic_variants
 from synthetic import A_TRUE, B_TRUE, PHI_J, coverage, synthetic_data
 
 
@@ -78,8 +78,8 @@ def test_relation_to_hatano_fit_holds_within_the_combined_error():
 
 
 def test_relation_systematics_pair_the_refits_by_name_and_take_the_largest_shift():
-    """Only refits counted and fitted in both forms enter (uncounted in either, unfitted, or in one form only: left
-    out); each gives its own beta_OT - (b - a) and Delta_OT - a."""
+    """Only refits counted and fitted in both forms enter (uncounted in either, unfitted, in one form only, or the
+    correction toggle: left out); each gives its own beta_OT - (b - a) and Delta_OT - a."""
     nominal = {"beta_difference": 0.02, "delta_difference": -0.01}
     nan = math.nan
     ot = Systematics([Variant("window", 1.75, 1.25, 0.646, 1.0, 30),          # beta, Delta
@@ -87,12 +87,15 @@ def test_relation_systematics_pair_the_refits_by_name_and_take_the_largest_shift
                       Variant("correction", 2.50, 1.00, 0.646, 1.0, 30, counted=False, note="omega at bound"),
                       Variant("marked", nan, nan, nan, nan, 4, counted=False, note="too little data left"),
                       Variant("only in OT", 9.0, 9.0, 0.646, 1.0, 30),
-                      Variant("phi_J fitted", 5.0, 5.0, 0.64, 1.0, 30)])
+                      Variant("phi_J fitted", 5.0, 5.0, 0.64, 1.0, 30),
+                      Variant("with correction to scaling", 7.0, 7.0, 0.646, 1.0, 30)])
     hatano = Systematics([Variant("window", 1.20, 2.90, 0.646, 1.0, 30),      # a, b: b - a = 1.70
                           Variant("rates", 1.25, 2.95, 0.646, 1.0, 25),       # b - a = 1.70
                           Variant("correction", 1.0, 2.0, 0.646, 1.0, 30),
                           Variant("marked", 1.2, 2.9, 0.646, 1.0, 28),
-                          Variant("phi_J fitted", 1.2, 2.9, 0.62, 1.0, 30, counted=False, note="at a bound")])
+                          Variant("phi_J fitted", 1.2, 2.9, 0.62, 1.0, 30, counted=False, note="at a bound"),
+                          # counted in both, yet not paired: the forms' corrections are different models
+                          Variant("with correction to scaling", 1.0, 2.0, 0.646, 1.0, 30)])
     result = relation_systematics(nominal, ot, hatano)
     assert result["relation_variants"] == 2
     # window: 1.75 - 1.70 = 0.05 (shift 0.03); rates: 1.60 - 1.70 = -0.10 (shift 0.12)
@@ -101,6 +104,22 @@ def test_relation_systematics_pair_the_refits_by_name_and_take_the_largest_shift
     assert result["delta_difference_sys"] == pytest.approx(0.06)
     none = relation_systematics(nominal, ot, Systematics([]))
     assert none["relation_variants"] == 0 and math.isnan(none["beta_difference_sys"])
+
+
+def test_with_a_correction_both_forms_refits_carry_the_same_names():
+    """analyze fits both forms with --correction's setting, so their refits pair by name in relation_systematics."""
+    data = synthetic_data(seed=4)
+    hatano = fit_collapse(data, phi_j=PHI_J, bootstrap=0, correction=True)
+    ot = fit_olsson_teitel(data, phi_j=PHI_J, bootstrap=0, start=(hatano.beta, hatano.a), correction=True)
+    assert ot.as_row()["correction_omega"] is not None
+    _, ot_variants = olsson_teitel_systematics(data, ot, PHI_J, False, "inflate", correction=True)
+    hatano_variants = systematic_variants(data, hatano, PHI_J, False, True, "inflate")
+    names = [variant.name for variant in ot_variants.variants]
+    assert names == [variant.name for variant in hatano_variants.variants]
+    assert "without correction to scaling" in names
+    relation = relation_systematics(olsson_teitel_relation(ot, hatano), ot_variants, hatano_variants)
+    paired = [v for v in ot_variants.variants if v.counted and v.name != "without correction to scaling"]
+    assert 0 < relation["relation_variants"] <= len(paired)
 
 
 def test_relation_refuses_fits_of_different_data():

@@ -334,6 +334,15 @@ def test_claims_disagree_with_shifted_exponents_and_are_undetermined_without_an_
     assert [check.verdict for check in relation] == [DISAGREES, DISAGREES] and broken[10].verdict == DISAGREES
     assert relation[0].stat == pytest.approx(math.hypot(0.03, 0.03)) and relation[0].sys == 0.02
     assert broken[8].verdict == AGREES  # each form's beta still agrees with 0.7: the relation is its own claim
+    # Delta_OT - a alone: 0.2 apart makes the claim disagree, a sys above the resolution leaves it undetermined
+    for delta_sys, verdict in ((0.02, DISAGREES), (0.2, UNDETERMINED)):
+        entry = paper_like_payload()
+        for model in entry["olsson_teitel"]:
+            entry["olsson_teitel"][model].update(delta_difference=0.2, delta_difference_sys=delta_sys)
+        claims = _claims(tmp_path, entry)
+        assert [check.verdict for check in claims[10].checks if "Δ_OT" in check.label] == [verdict, verdict]
+        assert [check.verdict for check in claims[10].checks if "β_OT" in check.label] == [AGREES, AGREES]
+        assert claims[10].verdict == verdict
     # without a sys of the difference, or with a difference too uncertain to test the relation: undetermined
     for entry in unsure_payloads(0.2):
         claims = _claims(tmp_path, entry)
@@ -341,7 +350,7 @@ def test_claims_disagree_with_shifted_exponents_and_are_undetermined_without_an_
         assert [check.verdict for check in relation] == [UNDETERMINED, UNDETERMINED]
         assert claims[10].verdict == UNDETERMINED
     missing = _claims(tmp_path, None)
-    for number in (3, 4, 6, 8):
+    for number in (3, 4, 6, 8, 10):
         assert missing[number].verdict == UNDETERMINED
     assert missing[1].verdict == AGREES  # Bagnold needs the table only
 

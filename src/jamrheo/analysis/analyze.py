@@ -162,8 +162,8 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
             marked[key] = {"policy": options.marked, "points": listed}
             if observable == "shear_stress":
                 try:
-                    # the same options as Hatano's fit (correction included), so that the relation compares
-                    # one model in two forms and the two forms' refits pair by name
+                    # the same options as Hatano's fit, so that the two forms' refits pair by name (with
+                    # --correction each form corrects its own value axis: not one model, relation_systematics)
                     ot = fit_olsson_teitel(data, fit.phi_j, options.bootstrap, options.seed,
                                            fit_phi_j=options.fit_phi_j, start=(fit.beta, fit.a),
                                            resample=options.resample, correction=options.correction)

@@ -61,7 +61,7 @@ from functools import partial
 import numpy as np
 
 from jamrheo.analysis.collapse import LN10, CollapseError, CollapseFit, FloatArray, ScalingData, fit_collapse
-from jamrheo.analysis.systematics import Systematics, systematic_variants
+from jamrheo.analysis.systematics import CORRECTION_TOGGLES, Systematics, systematic_variants
 from jamrheo.statistics import in_combined_sigmas
 
 #: The observable name of the transformed data (``OlssonTeitelFit.data``).
@@ -177,12 +177,14 @@ class OlssonTeitelFit:
         return self.collapse.phi_j
 
     def as_row(self) -> dict[str, object]:
-        """Flat numbers for a table or JSON: beta, beta_err, delta, delta_err, phi_j(_err), chi2_red, dof, ..."""
+        """Flat numbers for a table or JSON: beta, beta_err, delta, delta_err, phi_j(_err), chi2_red, dof, ...,
+        and the correction to scaling of gamma / S (``correction_c``, ``correction_omega``; None without one)."""
         fit = self.collapse
         return {
             "beta": fit.a, "beta_err": fit.a_err, "delta": fit.b, "delta_err": fit.b_err, "phi_j": fit.phi_j,
             "phi_j_err": fit.phi_j_err if fit.phi_j_err is not None else math.nan, "chi2_red": fit.chi2_red,
             "dof": fit.dof, "quality": fit.quality, "n_points": fit.n_points, "n_excluded": len(self.excluded),
+            "correction_c": fit.correction_amplitude, "correction_omega": fit.correction_exponent,
         }
 
 
@@ -258,16 +260,21 @@ def relation_systematics(relation: dict[str, float], ot_variants: Systematics,
     """Systematic errors of the differences of ``olsson_teitel_relation``, from the refits both forms share.
 
     The two forms' refits carry the same names (``olsson_teitel_systematics`` and ``systematic_variants`` make
-    the same choices of |Phi| window, rates, phi_J, correction and marked points, when both nominal fits are
-    made with the same options, as ``analyze`` makes them). For each refit counted and
-    fitted in both, the difference beta_ot - (b - a) (and Delta_ot - a) is recomputed; ``beta_difference_sys``
-    and ``delta_difference_sys`` are the largest shifts of those from the nominal differences, the same
-    definition as every other *_sys. So a difference that the analysis choices move more than its statistical
-    error is not read as a failure of beta = b - a. ``relation_variants``: how many refits entered (NaN sys
-    where none did).
+    the same choices of |Phi| window, rates, phi_J and marked points, when both nominal fits are made with the
+    same options, as ``analyze`` makes them). For each refit counted and fitted in both, the difference
+    beta_ot - (b - a) (and Delta_ot - a) is recomputed; ``beta_difference_sys`` and ``delta_difference_sys`` are
+    the largest shifts of those from the nominal differences, the same definition as every other *_sys. So a
+    difference that the analysis choices move more than its statistical error is not read as a failure of
+    beta = b - a. ``relation_variants``: how many refits entered (NaN sys where none did).
+
+    The refit that toggles the correction to scaling is left out: the two forms' corrections are different
+    models (Hatano's divides S by 1 + c |Phi|^omega; the same factor on OT's gamma / S leaves S / |Phi|^Delta,
+    the other axis, uncorrected), so that refit's difference measures the mismatch of the corrections, not the
+    relation. For the same reason an analysis with ``--correction`` compares two differently corrected nominal
+    fits: read the relation from one without it.
     """
     hatano = {v.name: v for v in hatano_variants.variants
-              if v.counted and math.isfinite(v.a) and math.isfinite(v.b)}
+              if v.counted and math.isfinite(v.a) and math.isfinite(v.b) and v.name not in CORRECTION_TOGGLES.values()}
     beta_shifts: list[float] = []
     delta_shifts: list[float] = []
     for ot in ot_variants.variants:

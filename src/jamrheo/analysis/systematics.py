@@ -65,6 +65,10 @@ def hatano_refit(data: ScalingData, phi_j: float, fit_phi_j: bool, start: tuple[
     return fit_collapse(data, phi_j, fit_phi_j, bootstrap=0, start=start, correction=correction)
 
 
+#: the name of the refit that toggles the correction to scaling, by whether the nominal fit has one
+CORRECTION_TOGGLES = {False: "with correction to scaling", True: "without correction to scaling"}
+
+
 @dataclass
 class Variant:
     """One refit: its exponents, and whether it counts towards the systematic error (``note``: why not).
@@ -183,8 +187,7 @@ def systematic_variants(
         systematics.variants.append(_variant(name, variant, target))
 
     toggled("phi_J fixed at the start" if fit_phi_j else "phi_J fitted", data, not fit_phi_j, correction)
-    toggled("without correction to scaling" if correction else "with correction to scaling", data, fit_phi_j,
-            not correction)
+    toggled(CORRECTION_TOGGLES[correction], data, fit_phi_j, not correction)
     if np.any(raw.marked):
         other_policy = "inflate" if marked_policy == "exclude" else "exclude"
         other, _ = handle_marked(raw, other_policy)

@@ -9,7 +9,8 @@ verdict rule (also in docs/reproduce.md):
   obvious alternative, e.g. 0.25 for the static exponent, whose two candidates 1.0 and 1.5 are 0.5 apart);
 - otherwise **agrees** when |ours − paper| ≤ 2σ with σ = √(stat² + sys² + paper_err²), and **disagrees** when not.
 
-A missing systematic error (an analysis without it) counts as 0 and every such check says so in its reason.
+A missing systematic error (an analysis without it) counts as 0 and every such check says so in its reason;
+the exception is the relation between the two scaling forms (``claim_scaling_forms``), undetermined without it.
 Checks that are not "a number vs a number" (a yield stress exists; φ_J lies in a window; the exponents differ
 between the models) follow the same 2σ logic; their docstrings say how. A claim agrees when all its checks
 agree, disagrees when any disagrees, and is undetermined otherwise.
@@ -45,7 +46,7 @@ RESOLUTION = {
     "static_exponent": 0.25,  # tells 1.0 (linear) from 1.5 (Hertz)
     "temperature_slope": 0.3,  # tells 1 (T ∝ γ) from 2 (Bagnold) or 0
     "beta": 0.3,             # tells 0.7 (inertial) from 1.7 (overdamped, Olsson & Teitel)
-    "beta_relation": 0.15,   # half of beta's: the two forms must agree better than beta itself is judged
+    "beta_relation": 0.15,   # half of the inertial beta's 0.3: the forms must agree better than beta is judged
 }
 #: Two-sided tolerance in units of the combined error.
 Z_AGREE = 2.0
@@ -619,7 +620,8 @@ def beta_checks(inputs: ClaimInputs, model: str, paper: float, paper_err: float,
     ]
 
 
-#: the relation's differences: (key in the payload's olsson_teitel entry, the two errors combined, label)
+#: the relation's differences: (prefix of ``*_difference`` / ``*_difference_sys`` in the payload's olsson_teitel
+#: entry, the two statistical errors combined in quadrature, the label's symbol, the expectation shown)
 _RELATION_TERMS = (
     ("beta", "beta_ot_err", "beta_hatano_err", "β_OT − (b − a)", "0 (β = b − a)"),
     ("delta", "delta_ot_err", "a_hatano_err", "Δ_OT − a", "0 (Δ = a)"),
@@ -649,9 +651,9 @@ def claim_scaling_forms(inputs: ClaimInputs, number: int) -> Claim:
             stat = math.hypot(cell(ot, ot_err), cell(ot, hatano_err))
             if _finite(difference) and not _finite(difference_sys):
                 claim.checks.append(Check(label, difference, stat, difference_sys, expected, UNDETERMINED,
-                                          "no systematic error of the difference (no refit shared by both "
-                                          "forms): the forms weigh the points differently, so the statistical "
-                                          "error alone would judge it too strictly"))
+                                          "no systematic error of the difference (systematics off, or no refit "
+                                          "fitted in both forms): the forms weigh the points differently, so the "
+                                          "statistical error alone would judge it too strictly"))
             else:
                 claim.checks.append(compare(label, difference, stat, difference_sys, 0.0, 0.0,
                                             RESOLUTION["beta_relation"], expected))

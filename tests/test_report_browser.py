@@ -42,7 +42,7 @@ def test_report_displays_every_figure_and_table_in_chromium(tmp_path):
             # the exponent table (6 rows: 2 models x 3 observables, ours beside Table I) and the claims tables
             assert page.locator("table#exponents tr").count() == 1 + 6
             assert "Table I" in page.locator("table#exponents").inner_text()
-            assert page.locator("table#claims-summary tr").count() == 1 + 9  # the paper's eight and xi
+            assert page.locator("table#claims-summary tr").count() == 1 + 10  # the paper's eight, xi, the two forms
             assert page.locator("table#claims tr").count() == 1 + sum(len(claim.checks) for claim in claims)
             summary = page.locator("table#claims-summary").inner_text()
             for claim in claims:

@@ -73,6 +73,8 @@ def test_relation_to_hatano_fit_holds_within_the_combined_error():
     assert relation["beta_difference"] == pytest.approx(ot.beta - (hatano.b - hatano.a))
     assert relation["delta_difference"] == pytest.approx(ot.delta - hatano.a)
     combined = math.hypot(ot.beta_err, hatano.beta_err)
+    assert relation["beta_difference_err"] == pytest.approx(combined)
+    assert relation["delta_difference_err"] == pytest.approx(math.hypot(ot.delta_err, hatano.a_err))
     assert relation["beta_difference_sigma"] == pytest.approx(relation["beta_difference"] / combined)
     assert abs(relation["beta_difference_sigma"]) < 3 and abs(relation["delta_difference_sigma"]) < 3
 

@@ -27,8 +27,10 @@ def payload(beta, delta, phi_j, error=0.05):
             "olsson_teitel": {"linear": {"beta": beta, "beta_err": error, "beta_sys": 2 * error, "delta": delta,
                                          "delta_err": error, "delta_sys": 2 * error, "beta_difference": 0.0,
                                          "beta_ot_err": error, "beta_hatano_err": error,
+                                         "beta_difference_err": math.hypot(error, error),
                                          "beta_difference_sys": error, "delta_difference": 0.0,
                                          "delta_ot_err": error, "a_hatano_err": error,
+                                         "delta_difference_err": math.hypot(error, error),
                                          "delta_difference_sys": error}}}
 
 

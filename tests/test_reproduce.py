@@ -262,7 +262,8 @@ def paper_like_payload(shift=0.0, error=0.03, systematic=0.02, relation_offset=0
             olsson_teitel[row["model"]] = {
                 "beta": row["beta"], "beta_err": error, "beta_sys": systematic, "beta_ot_err": error,
                 "beta_hatano_err": error, "beta_difference": relation_offset, "beta_difference_sys": systematic,
-                "delta_ot_err": error, "a_hatano_err": error, "delta_difference": 0.0,
+                "beta_difference_err": math.hypot(error, error), "delta_ot_err": error, "a_hatano_err": error,
+                "delta_difference": 0.0, "delta_difference_err": math.hypot(error, error),
                 "delta_difference_sys": systematic}
     return {"exponents": rows, "options": {"phi_j": PAPER_PHI_J}, "errors": [], "bagnold": {},
             "olsson_teitel": olsson_teitel}

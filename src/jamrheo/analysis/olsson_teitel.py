@@ -61,7 +61,7 @@ from functools import partial
 import numpy as np
 
 from jamrheo.analysis.collapse import LN10, CollapseError, CollapseFit, FloatArray, ScalingData, fit_collapse
-from jamrheo.analysis.systematics import CORRECTION_TOGGLES, Systematics, systematic_variants
+from jamrheo.analysis.systematics import CORRECTION_TOGGLES, Systematics, largest_shift, systematic_variants
 from jamrheo.statistics import in_combined_sigmas
 
 #: The observable name of the transformed data (``OlssonTeitelFit.data``).
@@ -275,19 +275,19 @@ def relation_systematics(relation: dict[str, float], ot_variants: Systematics,
     """
     hatano = {v.name: v for v in hatano_variants.variants
               if v.counted and math.isfinite(v.a) and math.isfinite(v.b) and v.name not in CORRECTION_TOGGLES.values()}
-    beta_shifts: list[float] = []
-    delta_shifts: list[float] = []
+    beta_differences: list[float] = []
+    delta_differences: list[float] = []
     for ot in ot_variants.variants:
         partner = hatano.get(ot.name)
         if partner is None or not (ot.counted and math.isfinite(ot.a) and math.isfinite(ot.b)):
             continue
         # Variant.a / .b hold beta / Delta for the Olsson-Teitel form, a / b for Hatano's
-        beta_shifts.append(abs(ot.a - (partner.b - partner.a) - relation["beta_difference"]))
-        delta_shifts.append(abs(ot.b - partner.a - relation["delta_difference"]))
+        beta_differences.append(ot.a - (partner.b - partner.a))
+        delta_differences.append(ot.b - partner.a)
     return {
-        "beta_difference_sys": max(beta_shifts) if beta_shifts else math.nan,
-        "delta_difference_sys": max(delta_shifts) if delta_shifts else math.nan,
-        "relation_variants": len(beta_shifts),
+        "beta_difference_sys": largest_shift(relation["beta_difference"], beta_differences),
+        "delta_difference_sys": largest_shift(relation["delta_difference"], delta_differences),
+        "relation_variants": len(beta_differences),
     }
 
 
@@ -295,8 +295,9 @@ def olsson_teitel_relation(ot_fit: OlssonTeitelFit, hatano_fit: CollapseFit) -> 
     """beta = b - a and Delta = a between OT's fit and Hatano's fit of the same shear stress.
 
     Returns beta_ot(_err), beta_hatano (= b - a) and its bootstrap error, delta_ot(_err), a_hatano(_err), and the
-    differences ``beta_difference`` = beta_ot - (b - a), ``delta_difference`` = Delta_ot - a, each also in units
-    of the combined statistical error sqrt(err_ot^2 + err_hatano^2) (``*_sigma``; NaN without bootstrap errors).
+    differences ``beta_difference`` = beta_ot - (b - a), ``delta_difference`` = Delta_ot - a, their combined
+    statistical error sqrt(err_ot^2 + err_hatano^2) (``*_difference_err``) and each in units of it (``*_sigma``;
+    NaN without bootstrap errors).
     The combined error treats the two fits as independent. They fit the same points, so their noise is
     correlated and partly cancels in the difference, but they weigh the points differently (other bracketing
     points, the plateau points left out of OT's fit), which adds a difference of its own. Measured on synthetic
@@ -319,7 +320,9 @@ def olsson_teitel_relation(ot_fit: OlssonTeitelFit, hatano_fit: CollapseFit) -> 
         "delta_ot": ot_fit.delta, "delta_ot_err": ot_fit.delta_err,
         "a_hatano": hatano_fit.a, "a_hatano_err": hatano_fit.a_err,
         "beta_difference": beta_difference,
+        "beta_difference_err": math.hypot(ot_fit.beta_err, hatano_fit.beta_err),
         "beta_difference_sigma": in_combined_sigmas(beta_difference, ot_fit.beta_err, hatano_fit.beta_err),
         "delta_difference": delta_difference,
+        "delta_difference_err": math.hypot(ot_fit.delta_err, hatano_fit.a_err),
         "delta_difference_sigma": in_combined_sigmas(delta_difference, ot_fit.delta_err, hatano_fit.a_err),
     }

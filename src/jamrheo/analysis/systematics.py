@@ -65,6 +65,12 @@ def hatano_refit(data: ScalingData, phi_j: float, fit_phi_j: bool, start: tuple[
     return fit_collapse(data, phi_j, fit_phi_j, bootstrap=0, start=start, correction=correction)
 
 
+def largest_shift(nominal: float, values: list[float]) -> float:
+    """The largest |value - nominal| over the finite ``values`` (a systematic error), NaN when there is none."""
+    shifts = [abs(value - nominal) for value in values if math.isfinite(value)]
+    return max(shifts) if shifts else math.nan
+
+
 #: the name of the refit that toggles the correction to scaling, by whether the nominal fit has one
 CORRECTION_TOGGLES = {False: "with correction to scaling", True: "without correction to scaling"}
 
@@ -93,9 +99,6 @@ class Systematics:
 
     variants: list[Variant] = field(default_factory=list)
 
-    def _shift(self, nominal: float, values: list[float]) -> float:
-        shifts = [abs(value - nominal) for value in values if math.isfinite(value)]
-        return max(shifts) if shifts else math.nan
 
     def errors(self, fit: CollapseFit, phi_j_fitted: bool) -> dict[str, float]:
         """a_sys, b_sys, y_gamma_sys, beta_sys, and phi_j_sys (NaN unless phi_J is fitted).
@@ -105,16 +108,16 @@ class Systematics:
         """
         usable = [v for v in self.variants if v.counted and math.isfinite(v.a) and math.isfinite(v.b)]
         result = {
-            "a_sys": self._shift(fit.a, [v.a for v in usable]),
-            "b_sys": self._shift(fit.b, [v.b for v in usable]),
-            "y_gamma_sys": self._shift(fit.y_gamma, [v.a / v.b for v in usable]),
-            "beta_sys": self._shift(fit.beta, [v.b - v.a for v in usable]),
+            "a_sys": largest_shift(fit.a, [v.a for v in usable]),
+            "b_sys": largest_shift(fit.b, [v.b for v in usable]),
+            "y_gamma_sys": largest_shift(fit.y_gamma, [v.a / v.b for v in usable]),
+            "beta_sys": largest_shift(fit.beta, [v.b - v.a for v in usable]),
             "phi_j_sys": math.nan,
         }
         if phi_j_fitted:
             # only variants that fit phi_J say how well phi_J is determined
             fitted = [v.phi_j for v in usable if not v.name.startswith("phi_J fixed")]
-            result["phi_j_sys"] = self._shift(fit.phi_j, fitted)
+            result["phi_j_sys"] = largest_shift(fit.phi_j, fitted)
         return result
 
 

@@ -620,11 +620,11 @@ def beta_checks(inputs: ClaimInputs, model: str, paper: float, paper_err: float,
     ]
 
 
-#: the relation's differences: (prefix of ``*_difference`` / ``*_difference_sys`` in the payload's olsson_teitel
-#: entry, the two statistical errors combined in quadrature, the label's symbol, the expectation shown)
+#: the relation's differences: (prefix of ``*_difference``, ``*_difference_err`` and ``*_difference_sys`` in the
+#: payload's olsson_teitel entry, the label's symbol, the expectation shown)
 _RELATION_TERMS = (
-    ("beta", "beta_ot_err", "beta_hatano_err", "β_OT − (b − a)", "0 (β = b − a)"),
-    ("delta", "delta_ot_err", "a_hatano_err", "Δ_OT − a", "0 (Δ = a)"),
+    ("beta", "β_OT − (b − a)", "0 (β = b − a)"),
+    ("delta", "Δ_OT − a", "0 (Δ = a)"),
 )
 
 
@@ -645,10 +645,10 @@ def claim_scaling_forms(inputs: ClaimInputs, number: int) -> Claim:
                   "both fits combined, sys the largest shift over the refits both forms share).")
     for model in inputs.models:
         ot = (inputs.payload or {}).get("olsson_teitel", {}).get(model)
-        for key, ot_err, hatano_err, symbol, expected in _RELATION_TERMS:
+        for key, symbol, expected in _RELATION_TERMS:
             label = f"{MODEL_NAME[model]}, {symbol}"
             difference, difference_sys = cell(ot, f"{key}_difference"), cell(ot, f"{key}_difference_sys")
-            stat = math.hypot(cell(ot, ot_err), cell(ot, hatano_err))
+            stat = cell(ot, f"{key}_difference_err")
             if _finite(difference) and not _finite(difference_sys):
                 claim.checks.append(Check(label, difference, stat, difference_sys, expected, UNDETERMINED,
                                           "no systematic error of the difference (systematics off, or no refit "

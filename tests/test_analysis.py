@@ -80,14 +80,16 @@ def test_degenerate_input_is_refused(phi, rate, value, match):
         fit_collapse(data_from(phi, rate, value), phi_j=0.646, bootstrap=0)
 
 
-def write_synthetic_table(path):
+def write_synthetic_table(path, **extra_columns):
+    """Exact-scaling S, P_zz and T of both models; ``extra_columns``: the same value in every row."""
     columns = {}
     for model, (a, b) in {"linear": (1.2, 1.9), "hertz": (1.8, 2.4)}.items():
         for observable, shift in {"shear_stress": 0.0, "pressure_zz": 0.1, "temperature": 1.3}.items():
             data = synthetic_data(seed=11, a=a + shift, b=b)
             for i in range(data.phi.size):
                 row = columns.setdefault((model, data.phi[i], data.rate[i]),
-                                         {"model": model, "phi": data.phi[i], "rate": data.rate[i]})
+                                         {"model": model, "phi": data.phi[i], "rate": data.rate[i],
+                                          **extra_columns})
                 row[observable] = data.value[i]
                 row[f"{observable}_err"] = data.error[i]
     rows = list(columns.values())
@@ -133,6 +135,36 @@ def test_analyze_and_report_on_any_results_table(tmp_path):
             assert matplotlib.image.imread(png).shape[0] > 100  # decodes as an image
             assert (tmp_path / "figures" / f"{name}_{observable}.pdf").read_bytes().startswith(b"%PDF")
     assert "version of numpy" in page and "Bagnold" in page
+
+
+def test_an_overdamped_table_is_not_compared_with_table_i_nor_with_bagnold(tmp_path):
+    # Table I and Bagnold's gamma^2 are Hatano's 3D inertial results: beside overdamped exponents they would read
+    # as targets. The overdamped flowing branch is Newtonian (S ∝ gamma, T ∝ gamma^2).
+    from jamrheo.analysis import plots
+    from jamrheo.reproduce.figures import FIGURES_OF_DYNAMICS
+
+    table = tmp_path / "results.csv"
+    write_synthetic_table(table, **{"inputs.dynamics": "overdamped"})
+    result = jamrheo("report", str(table), "--bootstrap", "5")
+    assert result.returncode == 0, result.stderr
+    assert "Table I (3D inertial) is not compared" in result.stdout and "dev:" not in result.stdout
+    assert "(Newtonian: 1)" in result.stdout and "Bagnold" not in result.stdout
+    exponents = json.loads((tmp_path / "exponents.json").read_text())
+    assert all(row["paper_a"] is None and row["a_vs_paper_sigma"] is None for row in exponents["exponents"])
+    assert {check["expected_slope"] for check in exponents["bagnold"].values()} == {1.0}
+    page = (tmp_path / "report.html").read_text()
+    assert "a, Table I" not in page and "not compared" in page and "Newtonian: 1" in page
+    # the collapse figures' guides: gamma^1 for the stresses, gamma^2 for T, on the flowing branch only
+    assert plots.default_guides("shear_stress", "overdamped") == (plots.NEWTONIAN_GUIDE,)
+    assert [guide[:2] for guide in plots.default_guides("temperature", "overdamped")] == [(2.0, "below")]
+    overdamped = {spec.number: spec for spec in FIGURES_OF_DYNAMICS["overdamped"]}
+    assert [guide[0] for guide in overdamped[2].guides] == [1.0] and "Bagnold" not in overdamped[2].caption
+    assert [guide[0] for guide in overdamped[5].guides] == [2.0] and "kinetic temperature" in overdamped[5].caption
+    assert [spec.number for spec in FIGURES_OF_DYNAMICS["inertial"]] == sorted(overdamped) == [1, 2, 3, 4, 5]
+    # the same table said to be inertial is compared with both
+    write_synthetic_table(table, **{"inputs.dynamics": "inertial"})
+    inertial = jamrheo("analyze", str(table), "--bootstrap", "3")
+    assert inertial.returncode == 0 and "dev:" in inertial.stdout and "(Bagnold: 2)" in inertial.stdout
 
 
 def test_analyze_refuses_a_table_that_cannot_be_collapsed(tmp_path):

@@ -140,6 +140,7 @@ def test_2d_overdamped_reproduction_end_to_end(tmp_path):
     assert not (out / "static_pressure.json").exists()  # a claim of the inertial paper only
     report = (out / "report.html").read_text()
     assert "2D overdamped dynamics" in report and "Static pressure" not in report
+    assert "a, Table I" not in report and "3D inertial, not compared" in report  # Table I is Hatano's inertial
     assert "Beyond the paper: μ(I) and the correlation length" in report
     # μ(J) here (viscous number), ξ against γ and against |Φ| below φ_J
     for name in ("mu_i", "correlation_length", "correlation_length_density"):

@@ -1,4 +1,9 @@
-"""``jamrheo analyze``: exponents of every observable and model, next to Hatano's Table I."""
+"""``jamrheo analyze``: exponents of every observable and model, next to Hatano's Table I.
+
+Table I is for 3D inertial dynamics: rows of another system (overdamped dynamics, 2D) get no reference values
+(the ``paper_*`` columns are NaN), and their low-density slope is judged against Newtonian flow (S ∝ γ) rather
+than Bagnold's S ∝ γ².
+"""
 
 from __future__ import annotations
 
@@ -26,7 +31,7 @@ from jamrheo.analysis.olsson_teitel import (
     variant_rows,
 )
 from jamrheo.analysis.systematics import systematic_variants
-from jamrheo.analysis.table import OBSERVABLES, combine_runs, models_in, read_table, scaling_data
+from jamrheo.analysis.table import OBSERVABLES, combine_runs, models_in, read_table, scaling_data, system_of
 from jamrheo.statistics import in_combined_sigmas
 
 #: Hatano, Table I: (a, a_err, b, b_err) with a = y_Phi (or y'_Phi, x_Phi) and b = y_Phi / y_gamma (etc.).
@@ -38,6 +43,11 @@ PAPER_TABLE_I: dict[tuple[str, str], tuple[float, float, float, float]] = {
     ("hertz", "pressure_zz"): (1.8, 0.1, 2.4, 0.1),
     ("hertz", "temperature"): (3.2, 0.2, 2.4, 0.2),
 }
+#: the system Table I was measured in: (dynamics, dimension)
+TABLE_I_SYSTEM = ("inertial", 3)
+#: d log S / d log γ of the flowing branch at low density: Bagnold's γ² for inertial grains, Newtonian γ¹ for
+#: overdamped ones (the damping sets the only time scale)
+LOW_DENSITY_SLOPE = {"inertial": (2.0, "Bagnold"), "overdamped": (1.0, "Newtonian")}
 CSV_COLUMNS = (
     "observable", "model", "a", "a_err", "b", "b_err", "a_sys", "b_sys", "phi_j", "phi_j_err", "phi_j_sys",
     "chi2_red", "dof", "quality", "n_points", "n_marked", "marked_policy",
@@ -78,8 +88,16 @@ def _or_nan(value: float | None) -> float:
     return math.nan if value is None else value
 
 
-def _row(model: str, fit: CollapseFit, systematic: dict[str, float]) -> dict[str, Any]:
-    paper = PAPER_TABLE_I.get((model, fit.observable), (math.nan,) * 4)
+def table_i_reference(model: str, observable: str, system: tuple[str, int]) -> tuple[float, float, float, float]:
+    """Table I's (a, a_err, b, b_err) of ``model`` and ``observable``; NaNs for another system than Hatano's
+    (``system``: the rows' (dynamics, dimension)) or an observable it does not list."""
+    if system != TABLE_I_SYSTEM:
+        return (math.nan,) * 4
+    return PAPER_TABLE_I.get((model, observable), (math.nan,) * 4)
+
+
+def _row(model: str, fit: CollapseFit, systematic: dict[str, float], system: tuple[str, int]) -> dict[str, Any]:
+    paper = table_i_reference(model, fit.observable, system)
     return {
         "observable": fit.observable, "model": model, "a": fit.a, "a_err": fit.a_err, "b": fit.b, "b_err": fit.b_err,
         "a_sys": systematic.get("a_sys", math.nan), "b_sys": systematic.get("b_sys", math.nan),
@@ -131,10 +149,11 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
     errors: list[str] = []
     systematics: dict[str, list[dict[str, Any]]] = {}
     marked: dict[str, dict[str, Any]] = {}
-    bagnold: dict[str, dict[str, float]] = {}
+    bagnold: dict[str, dict[str, Any]] = {}
     olsson_teitel: dict[str, dict[str, Any]] = {}
     mu_i: dict[str, dict[str, Any]] = {}
     for model in models_in(rows):
+        system = system_of(rows, model)
         try:
             mu_i[model] = fit_mu_i(mu_i_data(rows, model), options.phi_j).as_row()
         except CollapseError as error:
@@ -155,7 +174,7 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
                                                options.marked)
                 systematic = variants.errors(fit, phi_j_fitted=options.fit_phi_j)
                 systematics[key] = [vars(variant) for variant in variants.variants]
-            row = _row(model, fit, systematic)
+            row = _row(model, fit, systematic, system)
             row.update(_fitted_phi_j(raw, data, fit, options))
             row.update({"n_marked": len(listed), "marked_policy": options.marked})
             results.append(row)
@@ -183,7 +202,9 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
                 lowest = raw.phi == raw.phi.min()
                 try:
                     slope, slope_err = bagnold_slope(raw.rate[lowest], raw.value[lowest], raw.error[lowest])
-                    bagnold[model] = {"phi": float(raw.phi.min()), "slope": slope, "slope_err": slope_err}
+                    expected, regime = LOW_DENSITY_SLOPE[system[0]]
+                    bagnold[model] = {"phi": float(raw.phi.min()), "slope": slope, "slope_err": slope_err,
+                                      "expected_slope": expected, "regime": regime}
                 except CollapseError as error:
                     errors.append(f"{model} Bagnold: {error}")
     if not results:
@@ -195,7 +216,9 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
                     "y_gamma = a/b; Olsson-Teitel beta = b - a; *_err: statistical (bootstrap), *_sys: "
                     "systematic (largest shift over the analysis variants); chi2_red: the Houdayer-Hartmann "
                     "quality as a reduced chi^2 with dof degrees of freedom (1: consistent with the error bars); "
-                    "*_vs_paper_sigma: (ours - Table I) / sqrt(stat^2 + sys^2 + paper_err^2)",
+                    "*_vs_paper_sigma: (ours - Table I) / sqrt(stat^2 + sys^2 + paper_err^2), NaN for a system "
+                    "other than Table I's (3D inertial); bagnold: the slope d log S / d log gamma at the lowest "
+                    "phi and the flowing regime's (Bagnold 2 inertial, Newtonian 1 overdamped)",
     }
     io.write_json(out_dir / "exponents.json", io.json_safe(payload))
     with io.atomic_path(out_dir / "exponents.csv") as temporary, open(temporary, "w", newline="") as handle:
@@ -203,6 +226,17 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
         writer.writeheader()
         writer.writerows(results)
     return payload
+
+
+def has_table_i(rows: list[dict[str, Any]]) -> bool:
+    """Whether any exponent row has a Table I reference (3D inertial rows of a model and observable it lists)."""
+    return any(math.isfinite(row.get("paper_a", math.nan)) for row in rows)
+
+
+def low_density_regime(check: dict[str, Any]) -> str:
+    """"Bagnold: 2" or "Newtonian: 1", the slope a ``bagnold`` entry is judged against (Bagnold for a payload
+    written before the entry said)."""
+    return f"{check.get('regime', 'Bagnold')}: {check.get('expected_slope', 2.0):g}"
 
 
 def format_table(payload: dict[str, Any]) -> str:
@@ -214,22 +248,27 @@ def format_table(payload: dict[str, Any]) -> str:
         shown = [f"{error:.{digits}f}" for error in errors if error is not None and math.isfinite(error)]
         return " ± ".join([f"{value:.{digits}f}", *shown])
 
-    lines = [f"{'observable':<13} {'model':<7} {'a ± stat ± sys':>22} {'Table I':>12} {'dev':>6} "
-             f"{'b ± stat ± sys':>22} {'Table I':>12} {'dev':>6} {'chi2/dof':>12} {'marked':>7}"]
     def deviation(row: dict[str, Any], name: str) -> str:
         value = row.get(f"{name}_vs_paper_sigma")
         return f"{value:+.1f}σ" if value is not None and math.isfinite(value) else "–"
 
+    def reference(row: dict[str, Any], name: str) -> str:
+        return (f" {number(row[f'paper_{name}'], row[f'paper_{name}_err']):>12} {deviation(row, name):>6}"
+                if with_table_i else "")
+
+    with_table_i = has_table_i(payload["exponents"])
+    table_i_header = f" {'Table I':>12} {'dev':>6}" if with_table_i else ""
+    lines = [f"{'observable':<13} {'model':<7} {'a ± stat ± sys':>22}{table_i_header} "
+             f"{'b ± stat ± sys':>22}{table_i_header} {'chi2/dof':>12} {'marked':>7}"]
     for row in payload["exponents"]:
         chi2 = f"{number(row['chi2_red'])} ({row['dof']})"
         lines.append(
-            f"{row['observable']:<13} {row['model']:<7} {number(row['a'], row['a_err'], row.get('a_sys')):>22} "
-            f"{number(row['paper_a'], row['paper_a_err']):>12} {deviation(row, 'a'):>6} "
-            f"{number(row['b'], row['b_err'], row.get('b_sys')):>22} "
-            f"{number(row['paper_b'], row['paper_b_err']):>12} {deviation(row, 'b'):>6} {chi2:>12} "
-            f"{row.get('n_marked', 0):>3}/{row['n_points']:<3}"
+            f"{row['observable']:<13} {row['model']:<7} {number(row['a'], row['a_err'], row.get('a_sys')):>22}"
+            f"{reference(row, 'a')} {number(row['b'], row['b_err'], row.get('b_sys')):>22}{reference(row, 'b')} "
+            f"{chi2:>12} {row.get('n_marked', 0):>3}/{row['n_points']:<3}"
         )
-    lines.append("dev: (ours - Table I) / sqrt(stat² + sys² + Table I error²)")
+    lines.append("dev: (ours - Table I) / sqrt(stat² + sys² + Table I error²)" if with_table_i else
+                 "Table I (3D inertial) is not compared: these rows are another system")
     for row in payload["exponents"]:
         if row.get("phi_j_fit") is not None and math.isfinite(row["phi_j_fit"]):
             lines.append(f"phi_J preferred by {row['model']} {row['observable']}: "
@@ -249,11 +288,12 @@ def format_table(payload: dict[str, Any]) -> str:
                      f"difference sys {number(ot.get('delta_difference_sys'))}), "
                      f"chi2/dof {number(ot['chi2_red'])} ({ot['dof']})")
     for model, fit in payload.get("mu_i", {}).items():
-        lines.append(f"mu(I), {model}: mu1 = {number(fit['mu1'], fit['mu1_err'])}, mu2 = "
-                     f"{number(fit['mu2'], fit['mu2_err'])}, I0 = {number(fit['i0'], fit['i0_err'])}, "
+        symbol = "J" if fit.get("dynamics") == "overdamped" else "I"
+        lines.append(f"mu({symbol}), {model}: mu1 = {number(fit['mu1'], fit['mu1_err'])}, mu2 = "
+                     f"{number(fit['mu2'], fit['mu2_err'])}, {symbol}0 = {number(fit['i0'], fit['i0_err'])}, "
                      f"chi2/dof {number(fit['chi2_red'])} ({fit['dof']})")
     for model, check in payload["bagnold"].items():
-        lines.append(f"Bagnold check, {model}, phi = {check['phi']:g}: d log S / d log gamma = "
-                     f"{check['slope']:.3f} ± {check['slope_err']:.3f} (Bagnold: 2)")
+        lines.append(f"low-density slope, {model}, phi = {check['phi']:g}: d log S / d log gamma = "
+                     f"{check['slope']:.3f} ± {check['slope_err']:.3f} ({low_density_regime(check)})")
     lines += [f"not collapsed: {error}" for error in payload["errors"]]
     return "\n".join(lines)

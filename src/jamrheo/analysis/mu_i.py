@@ -50,16 +50,14 @@ import numpy as np
 from scipy.optimize import OptimizeWarning, curve_fit
 
 from jamrheo.analysis.collapse import CollapseError, FloatArray, ScalingData
-from jamrheo.analysis.table import model_of, scaling_data
+from jamrheo.analysis.table import check_dynamics, model_of, row_dimension, row_dynamics, scaling_data
 from jamrheo.config import RunConfig
 
-DYNAMICS = ("inertial", "overdamped")
 #: the table column of each dynamics' dimensionless number, and the power p of I ∝ P_zz**(-p)
 NUMBER_COLUMNS = {"inertial": "inertial_number", "overdamped": "viscous_number"}
 PRESSURE_POWER = {"inertial": 0.5, "overdamped": 1.0}
 SYMBOLS = {"inertial": "I", "overdamped": "J"}
 #: columns where a table says its dynamics (``inputs.dynamics`` of the run's summary); absent: inertial
-DYNAMICS_COLUMNS = ("inputs.dynamics", "dynamics")
 #: jamrheo's defaults, for tables without ``inputs.diameters`` / ``inputs.large_fraction``
 DEFAULT_DIAMETERS: tuple[float, float] = RunConfig.model_fields["diameters"].default
 DEFAULT_LARGE_FRACTION: float = RunConfig.model_fields["large_fraction"].default
@@ -67,12 +65,6 @@ DEFAULT_LARGE_FRACTION: float = RunConfig.model_fields["large_fraction"].default
 ZETA_B = 1.0
 #: fewest flowing points of a mu(I) fit: 3 parameters and at least one degree of freedom
 MIN_FIT_POINTS = 4
-
-
-def check_dynamics(dynamics: str) -> str:
-    if dynamics not in DYNAMICS:
-        raise CollapseError(f"dynamics: must be one of {', '.join(DYNAMICS)} (got {dynamics!r})")
-    return dynamics
 
 
 def mean_diameter(diameters: tuple[float, float] = DEFAULT_DIAMETERS,
@@ -93,8 +85,7 @@ def material_density(diameters: tuple[float, float] = DEFAULT_DIAMETERS, dimensi
 def _system(row: Mapping[str, Any], zeta_b: float | None) -> tuple[int, float]:
     """(dimension, zeta_b) of a table row: ``inputs.dim`` (3 without it) and ``zeta_b`` if given, else the row's
     ``inputs.drag`` (ZETA_B without it)."""
-    dimension = row.get("inputs.dim", 3)
-    dimension = int(dimension) if isinstance(dimension, int | float) and dimension == dimension else 3
+    dimension = row_dimension(row)
     if zeta_b is not None:
         return dimension, zeta_b
     drag = row.get("inputs.drag")
@@ -112,14 +103,6 @@ def _geometry(row: Mapping[str, Any]) -> tuple[tuple[float, float], float]:
     if not isinstance(fraction, int | float) or fraction != fraction:
         fraction = DEFAULT_LARGE_FRACTION
     return (float(diameters[0]), float(diameters[1])), float(fraction)
-
-
-def _row_dynamics(row: Mapping[str, Any]) -> str:
-    for column in DYNAMICS_COLUMNS:
-        value = row.get(column)
-        if isinstance(value, str) and value:
-            return check_dynamics(value)
-    return "inertial"
 
 
 def rheology_numbers(
@@ -152,7 +135,7 @@ def add_mu_i_columns(rows: list[dict[str, Any]], dynamics: str | None = None,
     """
     out = []
     for row in rows:
-        chosen = check_dynamics(dynamics) if dynamics is not None else _row_dynamics(row)
+        chosen = check_dynamics(dynamics) if dynamics is not None else row_dynamics(row)
         diameters, fraction = _geometry(row)
         dimension, drag = _system(row, zeta_b)
         added = {"mu": math.nan, "mu_err": math.nan, "inertial_number": math.nan, "inertial_number_err": math.nan,
@@ -242,7 +225,7 @@ def mu_i_data(rows: list[dict[str, Any]], model: str, dynamics: str | None = Non
     chosen = [row for row in rows if model_of(row) == model]
     if not chosen:
         raise CollapseError(f"results table: no rows for model {model!r}")
-    table_dynamics = _unique([_row_dynamics(row) for row in chosen], "dynamics", model)
+    table_dynamics = _unique([row_dynamics(row) for row in chosen], "dynamics", model)
     dynamics = check_dynamics(dynamics) if dynamics is not None else table_dynamics
     diameters, fraction = _unique([_geometry(row) for row in chosen], "diameters or large_fraction", model)
     dimension, drag = _unique([_system(row, zeta_b) for row in chosen], "dim or drag", model)

@@ -22,6 +22,9 @@ MODEL_TITLES = {"linear": "linear force", "hertz": "Hertzian force"}
 #: Guide lines of the collapses: (power of γ, branch it is anchored on, line style, label).
 BAGNOLD_GUIDE = (2.0, "below", "-", "∝ γ² (Bagnold)")
 LINEAR_GUIDE = (1.0, "above", ":", "∝ γ")
+#: overdamped flow below φ_J is Newtonian: S, P_zz ∝ γ, and the non-affine velocities c = F / ζ_b ∝ γ, so T ∝ γ²
+NEWTONIAN_GUIDE = (1.0, "below", "-", "∝ γ (Newtonian)")
+NEWTONIAN_TEMPERATURE_GUIDE = (2.0, "below", "-", "∝ γ² (Newtonian: c ∝ γ)")
 Guide = tuple[float, str, str, str]
 
 
@@ -55,8 +58,11 @@ def _title(index: int, model: str, panel_labels: bool, detail: str = "") -> str:
     return f"{prefix}{name}{': ' + detail if detail else ''}"
 
 
-def default_guides(observable: str) -> tuple[Guide, ...]:
-    """γ² (Bagnold) on the branch below φ_J; for T also γ¹ above φ_J (Hatano's Figs. 2, 4, 5)."""
+def default_guides(observable: str, dynamics: str = "inertial") -> tuple[Guide, ...]:
+    """Inertial: γ² (Bagnold) on the branch below φ_J, for T also γ¹ above φ_J (Hatano's Figs. 2, 4, 5).
+    Overdamped: the Newtonian branch below φ_J, γ¹ for the stresses and γ² for T (no claim above φ_J)."""
+    if dynamics == "overdamped":
+        return (NEWTONIAN_TEMPERATURE_GUIDE,) if observable == "temperature" else (NEWTONIAN_GUIDE,)
     return (BAGNOLD_GUIDE, LINEAR_GUIDE) if observable == "temperature" else (BAGNOLD_GUIDE,)
 
 

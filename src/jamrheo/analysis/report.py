@@ -16,22 +16,30 @@ from typing import Any
 
 from jamrheo import io
 from jamrheo.analysis import plots
+from jamrheo.analysis.analyze import has_table_i, low_density_regime
 from jamrheo.analysis.collapse import CollapseError
-from jamrheo.analysis.table import OBSERVABLES, models_in, read_table, scaling_data
+from jamrheo.analysis.table import (
+    OBSERVABLES,
+    models_in,
+    read_table,
+    row_dynamics,
+    scaling_data,
+)
 
 PACKAGES = ("jamrheo", "numpy", "scipy", "numba", "matplotlib", "h5py", "dask", "signac")
 STYLE = """body{font-family:sans-serif;max-width:1100px;margin:2em auto}img{max-width:100%}
 table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:3px 8px;text-align:left;vertical-align:top}
 .files{color:#666;font-size:small}.agrees{background:#e3f4e3}.disagrees{background:#f8dede}
 .undetermined{background:#f2f2f2}"""
-#: The scaling form and the meaning of the errors, as text (Markdown) and as HTML (the same words).
+#: The scaling form and the meaning of the errors (``notation_text``).
 NOTATION_TEXT = ("Scaling form O = |Φ|^a F±(γ/|Φ|^b), Φ = φ_J − φ (a = y_Φ, b = y_Φ/y_γ in Hatano's notation); "
                  "exponents minimise the Houdayer–Hartmann collapse quality (≈ 1 for a collapse consistent with the "
                  "error bars); stat: bootstrap over the state points within their error bars; sys: the largest shift "
                  "among the refits of docs/analysis.md (|Φ| window, rates dropped, φ_J fitted, |Φ| → 0 "
-                 "extrapolation, correction to scaling, marked points excluded). Table I values are Hatano's "
-                 "(N = 1000; effective exponents).")
-NOTATION = "<p>" + html.escape(NOTATION_TEXT) + "</p>"
+                 "extrapolation, correction to scaling, marked points excluded).")
+TABLE_I_NOTE = " Table I values are Hatano's (N = 1000; effective exponents)."
+NO_TABLE_I_NOTE = (" Hatano's Table I was measured with 3D inertial dynamics; these exponents are another "
+                   "system's and are not compared with it.")
 
 
 def _versions() -> dict[str, str]:
@@ -72,13 +80,30 @@ def embedded_figure(png: Path, title: str, caption: str = "") -> str:
             f"{caption_html}<p class='files'>{png.name}, {png.with_suffix('.pdf').name}</p>")
 
 
-#: Columns of the exponent table, in both renderings (HTML header cells, Markdown header cells).
+def notation_text(rows: list[dict[str, Any]]) -> str:
+    """What the exponent table of ``rows`` shows, as text (Markdown); with or without Table I beside it."""
+    return NOTATION_TEXT + (TABLE_I_NOTE if has_table_i(rows) else NO_TABLE_I_NOTE)
+
+
+def notation_html(rows: list[dict[str, Any]]) -> str:
+    return "<p>" + html.escape(notation_text(rows)) + "</p>"
+
+
+#: Columns of the exponent table, in both renderings (HTML header cells, Markdown header cells); the Table I
+#: columns are left out for a system Table I was not measured in (``analyze.has_table_i``).
+_TABLE_I_COLUMNS = frozenset({"a, Table I", "b, Table I"})
 _EXPONENT_COLUMNS = (
     ("observable", "observable"), ("model", "model"), ("a ± stat ± sys", "a ± stat ± sys"),
     ("a, Table I", "a, Table I"), ("b ± stat ± sys", "b ± stat ± sys"), ("b, Table I", "b, Table I"),
     ("y<sub>γ</sub> = a/b", "y_γ = a/b"), ("β = b − a", "β = b − a"), ("φ<sub>J</sub> used", "φ_J used"),
     ("φ<sub>J</sub> fitted ± stat ± sys", "φ_J fitted ± stat ± sys"), ("quality", "quality"), ("points", "points"),
 )
+
+
+def _columns(rows: list[dict[str, Any]]) -> list[int]:
+    """Indices into _EXPONENT_COLUMNS shown for ``rows``."""
+    with_table_i = has_table_i(rows)
+    return [index for index, (_, name) in enumerate(_EXPONENT_COLUMNS) if with_table_i or name not in _TABLE_I_COLUMNS]
 
 
 def _exponent_cells(row: dict[str, Any]) -> list[str]:
@@ -100,10 +125,12 @@ def _exponent_cells(row: dict[str, Any]) -> list[str]:
 
 def exponent_table(rows: list[dict[str, Any]]) -> str:
     """``<table id="exponents">``: our a, b (± stat ± sys, "n/a" where the analysis has no systematic error)
-    beside Table I, derived exponents, φ_J (used and fitted), the quality and the number of points."""
-    header = "".join(f"<th>{html_name}</th>" for html_name, _ in _EXPONENT_COLUMNS)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(cell)}</td>" for cell in _exponent_cells(row)) + "</tr>"
-                   for row in rows)
+    beside Table I (3D inertial rows only), derived exponents, φ_J (used and fitted), the quality and the number
+    of points."""
+    shown = _columns(rows)
+    header = "".join(f"<th>{_EXPONENT_COLUMNS[index][0]}</th>" for index in shown)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(_exponent_cells(row)[index])}</td>" for index in shown)
+                   + "</tr>" for row in rows)
     return f"<table id='exponents'><tr>{header}</tr>{body}</table>"
 
 
@@ -114,9 +141,10 @@ def markdown_cell(text: str) -> str:
 
 def exponent_markdown(rows: list[dict[str, Any]]) -> str:
     """The exponent table of ``exponent_table`` as a Markdown table (for ``claims.md`` and READMEs)."""
-    lines = ["| " + " | ".join(name for _, name in _EXPONENT_COLUMNS) + " |",
-             "|" + "---|" * len(_EXPONENT_COLUMNS)]
-    lines += ["| " + " | ".join(markdown_cell(cell) for cell in _exponent_cells(row)) + " |" for row in rows]
+    shown = _columns(rows)
+    lines = ["| " + " | ".join(_EXPONENT_COLUMNS[index][1] for index in shown) + " |", "|" + "---|" * len(shown)]
+    lines += ["| " + " | ".join(markdown_cell(_exponent_cells(row)[index]) for index in shown) + " |"
+              for row in rows]
     return "\n".join(lines) + "\n"
 
 
@@ -149,7 +177,11 @@ def write_report(table: Path, exponents: dict[str, Any], out_dir: Path) -> Path:
     for row in exponents["exponents"]:
         fits.setdefault(row["observable"], {})[row["model"]] = row
     sections = []
+    # guides of a table that mixes dynamics would be wrong for some panels: none then
+    dynamics = {row_dynamics(row) for row in rows}
+    shared = dynamics.pop() if len(dynamics) == 1 else None
     for observable in OBSERVABLES:
+        guides = plots.default_guides(observable, shared) if shared else ()
         datasets = {}
         for model in models_in(rows):
             try:
@@ -163,17 +195,17 @@ def write_report(table: Path, exponents: dict[str, Any], out_dir: Path) -> Path:
             if kind == "flow":
                 written = plots.flow_curves(datasets, observable, target)
             else:
-                written = plots.collapse(datasets, fits.get(observable, {}), observable, target)
+                written = plots.collapse(datasets, fits.get(observable, {}), observable, target, guides=guides)
             title = ("Flow curves" if kind == "flow" else "Data collapse") + f": {observable}"
             sections.append(embedded_figure(written[0], title))
     bagnold = "".join(
         f"<li>{html.escape(model)}, φ = {check['phi']:g}: d log S / d log γ = "
-        f"{_cell(check['slope'], check['slope_err'])} (Bagnold: 2)</li>"
+        f"{_cell(check['slope'], check['slope_err'])} ({html.escape(low_density_regime(check))})</li>"
         for model, check in exponents["bagnold"].items()
     )
     problems = "".join(f"<li>{html.escape(error)}</li>" for error in exponents["errors"])
     body = f"""<h1>jamrheo: rheology near jamming</h1>
-{NOTATION}
+{notation_html(exponents["exponents"])}
 <h2>Exponents</h2>
 {exponent_table(exponents["exponents"])}
 <ul>{bagnold}</ul>

@@ -24,6 +24,7 @@ import csv
 import json
 import math
 from collections import defaultdict
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +41,10 @@ COMBINED = (*OBSERVABLES, "pressure", "coordination", "dissipation_rate", "power
 MARK_UNCONVERGED = "unconverged"
 MARK_NON_STATIONARY = "non-stationary"
 MARK_INCONSISTENT = "inconsistent seeds"
+DYNAMICS = ("inertial", "overdamped")
+#: where a row says its dynamics and dimension (tables without them are Hatano's: inertial, 3D)
+DYNAMICS_COLUMNS = ("inputs.dynamics", "dynamics")
+DIMENSION_COLUMN = "inputs.dim"
 
 
 def read_table(path: Path) -> list[dict[str, Any]]:
@@ -254,6 +259,36 @@ def scaling_data(rows: list[dict[str, Any]], model: str, observable: str) -> Sca
         np.array([float(row[observable]) for row in chosen]),
         np.array([float(row[f"{observable}_err"]) for row in chosen]), observable, marks,
     )
+
+
+def check_dynamics(dynamics: str) -> str:
+    if dynamics not in DYNAMICS:
+        raise CollapseError(f"dynamics: must be one of {', '.join(DYNAMICS)} (got {dynamics!r})")
+    return dynamics
+
+
+def row_dynamics(row: Mapping[str, Any]) -> str:
+    """The dynamics of a table row, "inertial" or "overdamped" ("inertial" for a table without the column)."""
+    for column in DYNAMICS_COLUMNS:
+        value = row.get(column)
+        if isinstance(value, str) and value:
+            return check_dynamics(value)
+    return "inertial"
+
+
+def row_dimension(row: Mapping[str, Any]) -> int:
+    """The dimension of a table row, 2 or 3 (3 for a table without the column)."""
+    value = row.get(DIMENSION_COLUMN, 3)
+    return int(value) if isinstance(value, int | float) and value == value else 3
+
+
+def system_of(rows: list[dict[str, Any]], model: str) -> tuple[str, int]:
+    """(dynamics, dimension) of one model's rows; CollapseError when the rows mix systems or there are none."""
+    systems = {(row_dynamics(row), row_dimension(row)) for row in rows if model_of(row) == model}
+    if len(systems) != 1:
+        found = ", ".join(f"{dynamics} {dim}D" for dynamics, dim in sorted(systems)) or "no rows"
+        raise CollapseError(f"results table: model {model!r} needs one dynamics and dimension (found {found})")
+    return systems.pop()
 
 
 def models_in(rows: list[dict[str, Any]]) -> list[str]:

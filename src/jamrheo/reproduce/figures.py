@@ -3,13 +3,15 @@
 Fig. 1 S vs γ; Fig. 2 collapse of S with γ² (Bagnold) lines; Fig. 3 P_zz vs γ; Fig. 4 collapse of P_zz with γ²
 lines (dashed, as in the paper); Fig. 5 collapse of T with γ² (solid) and γ (dotted) lines. Error bars are the
 time-series errors of the runs (seeds combined); one colour per φ across panels; open symbols above φ_J.
+For overdamped dynamics (issue #9) the same five figures carry the guides of its Newtonian flow below φ_J
+(S, P_zz ∝ γ; T ∝ γ²) instead of Bagnold's, and no T ∝ γ line above φ_J (a claim of the inertial paper).
 The drawing is ``jamrheo.analysis.plots``; this module only lays out the paper's figures.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +54,26 @@ PAPER_FIGURES = (
 )
 
 
+#: Figs. 1–5 of overdamped data: the collapses' guides and captions of Newtonian flow (plots.default_guides)
+OVERDAMPED_FIGURES = (
+    PAPER_FIGURES[0],
+    replace(PAPER_FIGURES[1], guides=plots.default_guides("shear_stress", "overdamped"),
+            caption="Collapse of the data of Fig. 1 with S = |Φ|^a 𝒮±(γ/|Φ|^b), a = y_Φ, b = y_Φ/y_γ (our fitted "
+                    "exponents and φ_J). The solid lines are ∝ γ: overdamped flow below φ_J is Newtonian. "
+                    "(a) Linear. (b) Hertz."),
+    PAPER_FIGURES[2],
+    replace(PAPER_FIGURES[3], guides=plots.default_guides("pressure_zz", "overdamped"),
+            caption="Collapse of the data of Fig. 3 with P_zz = |Φ|^a 𝒫±(γ/|Φ|^b), a = y'_Φ, b = y'_Φ/y'_γ. The "
+                    "solid lines are ∝ γ (Newtonian). (a) Linear. (b) Hertz."),
+    replace(PAPER_FIGURES[4], title="Fig. 5: collapse of the non-affine velocity fluctuations",
+            guides=plots.default_guides("temperature", "overdamped"),
+            caption="Collapse of T = (1/N) Σ |c_i|² / dim, the non-affine velocity fluctuations of massless "
+                    "particles (not a kinetic temperature; docs/conventions.md), with T = |Φ|^a 𝒯±(γ/|Φ|^b). Solid "
+                    "lines ∝ γ² (Newtonian flow: c ∝ γ). (a) Linear. (b) Hertz."),
+)
+FIGURES_OF_DYNAMICS = {"inertial": PAPER_FIGURES, "overdamped": OVERDAMPED_FIGURES}
+
+
 @dataclass(frozen=True)
 class PaperFigure:
     spec: FigureSpec
@@ -70,14 +92,15 @@ def _datasets(rows: list[dict[str, Any]], models: Sequence[str], observable: str
 
 
 def paper_figures(rows: list[dict[str, Any]], payload: dict[str, Any] | None, models: Sequence[str],
-                  figures_dir: Path) -> list[PaperFigure]:
-    """Draw Figs. 1–5 into ``figures_dir`` (``fig1.png``, ``fig1.pdf``, ...). A figure whose observable has no data
-    is skipped; a collapse panel without a fit (the analysis failed for it) says "not collapsed"."""
+                  figures_dir: Path, dynamics: str = "inertial") -> list[PaperFigure]:
+    """Draw Figs. 1–5 into ``figures_dir`` (``fig1.png``, ``fig1.pdf``, ...), with the guides of ``dynamics``
+    ("inertial" or "overdamped"). A figure whose observable has no data is skipped; a collapse panel without a fit
+    (the analysis failed for it) says "not collapsed"."""
     fits: dict[str, dict[str, Any]] = {}
     for row in (payload or {}).get("exponents", []):
         fits.setdefault(row["observable"], {})[row["model"]] = row
     drawn = []
-    for spec in PAPER_FIGURES:
+    for spec in FIGURES_OF_DYNAMICS[dynamics]:
         datasets = _datasets(rows, models, spec.observable)
         if not datasets:
             continue

@@ -364,13 +364,13 @@ def analyze_and_report(
     from jamrheo.analysis.analyze import analyze_table
     from jamrheo.analysis.collapse import CollapseError
     from jamrheo.analysis.report import (
-        NOTATION,
-        NOTATION_TEXT,
         embedded_figure,
         exponent_markdown,
         exponent_table,
         html_page,
         metadata_table,
+        notation_html,
+        notation_text,
     )
     from jamrheo.analysis.table import read_table
 
@@ -399,7 +399,7 @@ def analyze_and_report(
     stage("claims and figures")
     inputs = ClaimInputs(rows, payload, static, options.phi_j, campaign.models)
     claims = evaluate_overdamped_claims(inputs, campaign.dim) if overdamped else evaluate_claims(inputs)
-    figures = paper_figures(rows, payload, campaign.models, out_dir / "figures")
+    figures = paper_figures(rows, payload, campaign.models, out_dir / "figures", campaign.dynamics)
     beyond = _rheology_figures(rows, campaign, options.phi_j, out_dir / "figures")
     session = session or {}
     summary = (f"Preset <b>{html.escape(preset.name)}</b> ({html.escape(preset.source)}): "
@@ -412,14 +412,18 @@ def analyze_and_report(
     sys_note = "" if has_sys else ("<p><b>Systematic errors: not in this analysis</b> (shown as n/a; the verdicts "
                                    "then use the statistical error alone and say so).</p>")
     cost = estimate_cost(campaign)
+    exponent_rows = (payload or {}).get("exponents", [])
+    # Table I is Hatano's 3D inertial measurement: beside another dynamics' exponents it would read as a target
+    exponents_heading = ("Exponents of Hatano's scaling form (Table I, 3D inertial, not compared)" if overdamped
+                         else "Table I: exponents, ours beside the paper's")
     title = (f"{campaign.dim}D overdamped dynamics: Hatano's β claim and Olsson–Teitel's exponents" if overdamped else
              "Reproduction of T. Hatano, “Scaling properties of granular rheology near the jamming transition”")
     body = f"""<h1>{html.escape(title)}</h1>
 <p>{summary}</p>
 <h2>Claims</h2>
 <table id='claims-summary'><tr><th>#</th><th>claim</th><th>verdict</th><th>checks</th></tr>{verdicts}</table>
-<h2>Table I: exponents, ours beside the paper's</h2>
-{NOTATION}{sys_note}
+<h2>{exponents_heading}</h2>
+{notation_html(exponent_rows)}{sys_note}
 {exponent_table(payload["exponents"]) if payload else "<p>No exponents: " + html.escape(analysis_error or "") + "</p>"}
 {_list_section("Not collapsed", (payload or {}).get("errors", []))}
 {_list_section("Marked points (excluded or with inflated errors)", _marked_items(payload))}
@@ -443,8 +447,8 @@ def analyze_and_report(
     heading = "Overdamped claims" if overdamped else "Claims of Hatano's paper"
     header = (f"# {heading}: preset `{preset.name}`\n\n"
               + "".join(f"- {key}: {value}\n" for key, value in session.items()))
-    table_i = ("\n## Table I: exponents, ours beside the paper's\n\n" + NOTATION_TEXT + "\n\n"
-               + exponent_markdown(payload["exponents"]) if payload else "")
+    table_i = (f"\n## {exponents_heading}\n\n" + notation_text(exponent_rows) + "\n\n"
+               + exponent_markdown(exponent_rows) if payload else "")
     with io.atomic_path(out_dir / "claims.md") as temporary:
         temporary.write_text(claims_markdown(claims, header, table_i))
     io.write_json(out_dir / "claims.json", {"preset": preset.name, "claims": io.json_safe(claims_json(claims))})

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from jamrheo import ContactModel, RunConfig, ShearSimulation, bidisperse_system, relax_overlaps
-from jamrheo.config import DEFAULT_DIAMETERS
 
 SKIN = 0.1
 
@@ -13,7 +12,7 @@ def jammed_packing(model, n=200, phi=0.70, seed=11, dim=3):
     """Spheres at ``phi``, or with ``dim`` = 2 Olsson-Teitel's disks (1 : 1.4) at ``phi`` + 0.16 in the y-z plane
     (as far above their jamming point, 0.84, as ``phi`` is above the spheres' 0.646)."""
     if dim == 2:
-        system = bidisperse_system(n, phi + 0.16, seed, DEFAULT_DIAMETERS[2], dimension=2)
+        system = bidisperse_system(n, phi + 0.16, seed, dimension=2)
     else:
         system = bidisperse_system(n, phi, seed)
     relax_overlaps(system, model, dt=0.002, skin=SKIN)

@@ -7,7 +7,6 @@ from hypothesis import strategies as st
 
 import reference
 from jamrheo import ContactModel, ShearSimulation, bidisperse_system, neighbour_list, relax_overlaps
-from jamrheo.config import DEFAULT_DIAMETERS
 from jamrheo.kernels import contacts, threaded
 from jamrheo.kernels.specialise import recompile
 
@@ -61,7 +60,7 @@ def dense_shear(rate=0.05, n=150, phi=0.66, seed=3, dim=3):
     same distance above their jamming point) in the y-z plane."""
     model = ContactModel.preset("linear")
     if dim == 2:
-        system = bidisperse_system(n, phi + 0.2, seed, DEFAULT_DIAMETERS[2], dimension=2)
+        system = bidisperse_system(n, phi + 0.2, seed, dimension=2)
     else:
         system = bidisperse_system(n, phi, seed)
     relax_overlaps(system, model, dt=0.002, skin=SKIN)

@@ -15,7 +15,6 @@ from jamrheo import (
     relax_overlaps,
     simulate_state_point,
 )
-from jamrheo.config import DEFAULT_DIAMETERS
 from jamrheo.engine import SAMPLE_COLUMNS
 
 DRAG = 1.0
@@ -117,7 +116,7 @@ def test_bad_combinations_are_refused_by_name():
 def packing(dim: int, n: int = 150, seed: int = 3):
     """A dense packing above phi_J: spheres at phi = 0.70, or Olsson-Teitel's disks at phi = 0.86."""
     if dim == 2:
-        return bidisperse_system(n, 0.86, seed, DEFAULT_DIAMETERS[2], dimension=2)
+        return bidisperse_system(n, 0.86, seed, dimension=2)
     return bidisperse_system(n, 0.70, seed)
 
 

@@ -90,7 +90,7 @@ def test_two_threads_are_deterministic_and_follow_one_thread_until_round_off_gro
 @needs_two_cores
 def test_threaded_overdamped_2d_follows_one_thread() -> None:
     model = ContactModel.preset("linear", damping=0.0)
-    system = bidisperse_system(500, 0.85, 2, diameters=(1.0, 1.0 / 1.4), dimension=2)
+    system = bidisperse_system(500, 0.85, 2, dimension=2)
     relax_overlaps(system, model, 0.002, 0.1)
     base = ShearSimulation(system, model, 1e-3, 0.002, 0.1, dynamics="overdamped")
     base.advance(200)

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 import reference
 from jamrheo import ContactModel, RunConfig, ShearSimulation, bidisperse_system, neighbour_list, simulate_state_point
-from jamrheo.config import DEFAULT_DIAMETERS, PLANE_THICKNESS
+from jamrheo.config import PLANE_THICKNESS
 
 SKIN = 0.1
 
@@ -53,17 +53,21 @@ def test_3d_box_thinner_than_three_cells_along_x_is_searched_as_one_cell(case):
 
 
 def test_2d_placement_has_the_area_fraction_and_olsson_teitel_species():
-    system = bidisperse_system(500, 0.84, 3, DEFAULT_DIAMETERS[2], dimension=2)
+    system = bidisperse_system(500, 0.84, 3, dimension=2)
     assert system.volume_fraction == pytest.approx(0.84, rel=1e-12)
     assert system.volume == pytest.approx(system.box[1] * system.box[2], rel=1e-15)
     assert np.all(system.positions[:, 0] == 0.0)
     assert set(np.round(system.diameters, 12)) == {1.0, round(1 / 1.4, 12)}
     assert np.allclose(system.masses[system.diameters < 1], (1 / 1.4) ** 2)  # disks: m ~ d^2
+    # the species are the dimension's own by default (1 : 0.7 for spheres), and only 2 and 3 exist
+    assert set(np.round(bidisperse_system(20, 0.6, 3).diameters, 12)) == {1.0, 0.7}
+    with pytest.raises(ValueError, match="dimension: must be 2 or 3"):
+        bidisperse_system(20, 0.6, 3, dimension=1)
 
 
 def test_2d_inertial_shear_keeps_x_zero_and_conserves_momentum():
     model = ContactModel.preset("linear")
-    system = bidisperse_system(200, 0.86, 5, DEFAULT_DIAMETERS[2], dimension=2)
+    system = bidisperse_system(200, 0.86, 5, dimension=2)
     rng = np.random.default_rng(1)
     velocities = 0.05 * rng.standard_normal(system.positions.shape)
     velocities[:, 0] = 0.0

@@ -13,7 +13,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from jamrheo.config import ContactModel, box_lengths, minimum_image_lengths
+from jamrheo.config import DEFAULT_DIAMETERS, ContactModel, box_lengths, minimum_image_lengths
 from jamrheo.kernels import STATUS_OK
 from jamrheo.kernels import contacts as _contacts
 from jamrheo.kernels import fire as _fire
@@ -75,17 +75,22 @@ def bidisperse_system(
     n: int,
     phi: float,
     seed: int,
-    diameters: tuple[float, float] = (1.0, 0.7),
+    diameters: tuple[float, float] | None = None,
     large_fraction: float = 0.5,
     box_aspect: tuple[float, float, float] = (1.0, 1.0, 1.0),
     dimension: int = 3,
 ) -> ParticleSystem:
     """Random (overlapping) placement of a bidisperse mixture at volume (2D: area) fraction ``phi``.
 
-    The first ``round(large_fraction * n)`` particles are large; masses are (d / d_large)**dimension, so the
+    ``diameters`` [d]: (large, small); by default the mixture of the dimension (``config.DEFAULT_DIAMETERS``:
+    Hatano's 1 : 0.7 spheres, Olsson–Teitel's 1.4 : 1 disks). The first ``round(large_fraction * n)`` particles
+    are large; masses are (d / d_large)**dimension, so the
     large mass is 1. The box has the shape ``box_aspect`` (2D: its y and z entries) and the volume (area) that
     gives exactly ``phi``. Deterministic for a given ``seed`` (numpy's PCG64); in 2D the x coordinates are 0.
     """
+    if dimension not in DEFAULT_DIAMETERS:
+        raise ValueError(f"dimension: must be 2 or 3 (got {dimension})")
+    diameters = DEFAULT_DIAMETERS[dimension] if diameters is None else diameters
     n_large = round(large_fraction * n)
     particle_diameters = np.full(n, diameters[1])
     particle_diameters[:n_large] = diameters[0]

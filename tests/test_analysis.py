@@ -3,6 +3,7 @@
 import base64
 import csv
 import json
+import math
 import re
 import subprocess
 import sys
@@ -108,7 +109,7 @@ def test_analyze_and_report_on_any_results_table(tmp_path):
     write_synthetic_table(table)
     result = jamrheo("report", str(table), "--bootstrap", "5")
     assert result.returncode == 0, result.stderr
-    assert "Table I" in result.stdout
+    assert "dev: (ours - Table I)" in result.stdout  # a table without a dynamics column is Hatano's system
     exponents = json.loads((tmp_path / "exponents.json").read_text())
     assert {(row["model"], row["observable"]) for row in exponents["exponents"]} == {
         (model, observable) for model in ("linear", "hertz") for observable in ("shear_stress", "pressure_zz",
@@ -134,7 +135,7 @@ def test_analyze_and_report_on_any_results_table(tmp_path):
             assert png.read_bytes().startswith(PNG_MAGIC)
             assert matplotlib.image.imread(png).shape[0] > 100  # decodes as an image
             assert (tmp_path / "figures" / f"{name}_{observable}.pdf").read_bytes().startswith(b"%PDF")
-    assert "version of numpy" in page and "Bagnold" in page
+    assert "version of numpy" in page and "Bagnold" in page and "a, Table I" in page
 
 
 def test_an_overdamped_table_is_not_compared_with_table_i_nor_with_bagnold(tmp_path):
@@ -165,6 +166,73 @@ def test_an_overdamped_table_is_not_compared_with_table_i_nor_with_bagnold(tmp_p
     write_synthetic_table(table, **{"inputs.dynamics": "inertial"})
     inertial = jamrheo("analyze", str(table), "--bootstrap", "3")
     assert inertial.returncode == 0 and "dev:" in inertial.stdout and "(Bagnold: 2)" in inertial.stdout
+
+
+def recorded_guides(monkeypatch):
+    """Wrap plots.collapse in a recorder of the guides each call draws (observable -> guides)."""
+    from jamrheo.analysis import plots
+
+    seen = {}
+    draw = plots.collapse
+
+    def record(datasets, fits, observable, target, guides=None, panel_labels=False):
+        seen[observable] = plots.default_guides(observable) if guides is None else tuple(guides)
+        return draw(datasets, fits, observable, target, guides=guides, panel_labels=panel_labels)
+
+    monkeypatch.setattr(plots, "collapse", record)
+    return seen
+
+
+@pytest.mark.parametrize("dynamics, dim", [("overdamped", 3), ("overdamped", 2), ("inertial", 2)])
+def test_the_figures_get_the_guides_of_their_dynamics_and_only_3d_inertial_meets_table_i(tmp_path, monkeypatch,
+                                                                                         dynamics, dim):
+    from jamrheo.analysis import plots
+    from jamrheo.analysis.analyze import AnalysisOptions, analyze_table, compared_with_table_i
+    from jamrheo.analysis.report import notation_text
+    from jamrheo.reproduce.figures import paper_figures
+
+    table = tmp_path / "results.csv"
+    write_synthetic_table(table, **{"inputs.dynamics": dynamics, "inputs.dim": dim})
+    payload = analyze_table(table, tmp_path, AnalysisOptions(bootstrap=0, systematics=False, phi_j_fit=False))
+    assert all(math.isnan(row["paper_a"]) and (row["dynamics"], row["dim"]) == (dynamics, dim)
+               for row in payload["exponents"])
+    assert not compared_with_table_i(payload["exponents"])
+    assert "not compared" in notation_text(payload["exponents"]) and "Table I" not in notation_text([])
+    # Bagnold's gamma^2 holds for inertial grains in any dimension; overdamped flow is Newtonian
+    expected = {observable: plots.default_guides(observable, dynamics) for observable in ("shear_stress",
+                                                                                         "pressure_zz", "temperature")}
+    assert (expected["shear_stress"][0][0] == 2.0) == (dynamics == "inertial")
+    seen = recorded_guides(monkeypatch)
+    from jamrheo.analysis.report import write_report
+
+    write_report(table, payload, tmp_path / "report")
+    assert seen == expected
+    seen.clear()
+    from jamrheo.analysis.table import read_table
+
+    rows = read_table(table)
+    paper_figures(rows, payload, ["linear", "hertz"], tmp_path / "figures", dynamics)
+    # the paper's figures draw the same lines (power, branch), in the paper's styles (Fig. 4's dashed)
+    assert {key: [guide[:2] for guide in value] for key, value in seen.items()} == {
+        key: [guide[:2] for guide in value] for key, value in expected.items()}
+
+
+def test_a_model_whose_rows_mix_dynamics_is_reported_and_the_others_are_analysed(tmp_path):
+    from jamrheo.analysis.analyze import AnalysisOptions, analyze_table
+
+    table = tmp_path / "results.csv"
+    write_synthetic_table(table)
+    with open(table, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    for index, row in enumerate(rows):
+        row["inputs.dynamics"] = "overdamped" if row["model"] == "hertz" and index % 2 else "inertial"
+    with open(table, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    payload = analyze_table(table, tmp_path, AnalysisOptions(bootstrap=0, systematics=False, phi_j_fit=False))
+    assert {row["model"] for row in payload["exponents"]} == {"linear"}
+    assert any(error.startswith("hertz: ") and "one dynamics and dimension" in error for error in payload["errors"])
 
 
 def test_analyze_refuses_a_table_that_cannot_be_collapsed(tmp_path):

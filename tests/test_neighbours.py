@@ -160,8 +160,7 @@ def test_recompile_keeps_the_kernels_own_compile_options():
 @pytest.mark.parametrize("dimension", [3, 2])
 def test_the_engine_refuses_a_skin_beyond_the_unique_minimum_image(dimension):
     """A pair within the list's reach (largest diameter + skin) must have one minimum image: skin <= L/2 - d_max."""
-    diameters = (1.0, 0.7) if dimension == 3 else (1.0, 1.0 / 1.4)
-    system = bidisperse_system(60, 0.5, 1, diameters=diameters, dimension=dimension)
+    system = bidisperse_system(60, 0.5, 1, dimension=dimension)
     model = ContactModel.preset("linear")
     shortest = system.box.min() if dimension == 3 else system.box[1:].min()
     largest_allowed = 0.5 * shortest - 1.0

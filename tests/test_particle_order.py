@@ -51,8 +51,7 @@ def test_morton_order_clips_outside_the_box_and_handles_disks() -> None:
 
 def _sheared(n: int = 400, sort_every: int = 0, dimension: int = 3, threads: int = 1) -> ShearSimulation:
     model = ContactModel.preset("linear")
-    diameters = (1.0, 0.7) if dimension == 3 else (1.0, 1.0 / 1.4)
-    system = bidisperse_system(n, 0.66 if dimension == 3 else 0.85, 5, diameters=diameters, dimension=dimension)
+    system = bidisperse_system(n, 0.66 if dimension == 3 else 0.85, 5, dimension=dimension)
     relax_overlaps(system, model, 0.002, 0.1)
     simulation = ShearSimulation(system, model, 1e-2, 0.002, 0.1, sort_every=0)
     simulation.advance(300)  # a sheared state, in the placement's order

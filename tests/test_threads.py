@@ -19,8 +19,7 @@ needs_two_cores = pytest.mark.skipif(max_threads() < 2, reason="numba may run on
 
 def _sheared_state(n: int = 600, phi: float = 0.66, model_name: str = "linear", dimension: int = 3):
     model = ContactModel.preset(model_name)
-    diameters = (1.0, 0.7) if dimension == 3 else (1.0, 1.0 / 1.4)
-    system = bidisperse_system(n, phi, 4, diameters=diameters, dimension=dimension)
+    system = bidisperse_system(n, phi, 4, dimension=dimension)
     dt = 0.002 if model_name == "linear" else 0.0005
     relax_overlaps(system, model, dt, 0.1)
     simulation = ShearSimulation(system, model, 1e-2, dt, 0.1)

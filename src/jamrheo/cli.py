@@ -79,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     status = commands.add_parser("status", help="done / running / pending / failed points of a campaign.toml")
     status.add_argument("campaign", type=Path)
 
-    for name, help_text in (("analyze", "fit scaling exponents (exponents.json / .csv) and compare with Table I"),
+    for name, help_text in (("analyze", "fit scaling exponents (exponents.json/.csv), 3D inertial ones by Table I"),
                             ("report", "HTML report with flow curves, collapses and the exponent table")):
         command = commands.add_parser(name, help=help_text)
         command.add_argument("source", type=Path,

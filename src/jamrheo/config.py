@@ -64,6 +64,8 @@ STEPS_PER_RELAXATION = 20
 #: threads run no faster than one, at N = 2000 1.4x faster; bench/bench_engine.py).
 THREADED_MIN_PARTICLES = 2000
 
+#: The two dynamics: Hatano's inertial SLLOD and Olsson–Teitel's overdamped reservoir dissipation.
+DYNAMICS = ("inertial", "overdamped")
 #: Diameters of the two species [d]: Hatano's 3D mixture (ratio 1 : 0.7) and Olsson–Teitel's 2D one (1.4 : 1).
 DEFAULT_DIAMETERS = {3: (1.0, 0.7), 2: (1.0, 1.0 / 1.4)}
 

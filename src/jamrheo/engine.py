@@ -13,7 +13,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from jamrheo.config import DEFAULT_DIAMETERS, ContactModel, box_lengths, minimum_image_lengths
+from jamrheo.config import DEFAULT_DIAMETERS, DYNAMICS, ContactModel, box_lengths, minimum_image_lengths
 from jamrheo.kernels import STATUS_OK
 from jamrheo.kernels import contacts as _contacts
 from jamrheo.kernels import fire as _fire
@@ -82,9 +82,9 @@ def bidisperse_system(
 ) -> ParticleSystem:
     """Random (overlapping) placement of a bidisperse mixture at volume (2D: area) fraction ``phi``.
 
-    ``diameters`` [d]: (large, small); by default the mixture of the dimension (``config.DEFAULT_DIAMETERS``:
-    Hatano's 1 : 0.7 spheres, Olsson–Teitel's 1.4 : 1 disks). The first ``round(large_fraction * n)`` particles
-    are large; masses are (d / d_large)**dimension, so the
+    ``diameters`` [d]: (large, small); by default the dimension's own mixture (``config.DEFAULT_DIAMETERS``:
+    Hatano's 1 : 0.7 spheres, Olsson–Teitel's 1.4 : 1 disks). The first ``round(large_fraction * n)``
+    particles are large; masses are (d / d_large)**dimension, so the
     large mass is 1. The box has the shape ``box_aspect`` (2D: its y and z entries) and the volume (area) that
     gives exactly ``phi``. Deterministic for a given ``seed`` (numpy's PCG64); in 2D the x coordinates are 0.
     """
@@ -152,8 +152,6 @@ SAMPLE_COLUMNS = (
     "kinetic_energy", "elastic_energy", "dissipation_rate", "contacts", "max_overlap",
 )
 
-
-DYNAMICS = ("inertial", "overdamped")
 
 
 #: steps between two re-orderings of the particles in memory (``ShearSimulation.sort_every``), when on

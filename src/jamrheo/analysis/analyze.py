@@ -1,4 +1,4 @@
-"""``jamrheo analyze``: exponents of every observable and model, next to Hatano's Table I.
+"""``jamrheo analyze``: exponents of every observable and model, next to Hatano's Table I where it applies.
 
 Table I is for 3D inertial dynamics: rows of another system (overdamped dynamics, 2D) get no reference values
 (the ``paper_*`` columns are NaN), and their low-density slope is judged against Newtonian flow (S ∝ γ) rather
@@ -31,7 +31,7 @@ from jamrheo.analysis.olsson_teitel import (
     variant_rows,
 )
 from jamrheo.analysis.systematics import systematic_variants
-from jamrheo.analysis.table import OBSERVABLES, combine_runs, models_in, read_table, scaling_data, system_of
+from jamrheo.analysis.table import OBSERVABLES, combine_runs, model_system, models_in, read_table, scaling_data
 from jamrheo.statistics import in_combined_sigmas
 
 #: Hatano, Table I: (a, a_err, b, b_err) with a = y_Phi (or y'_Phi, x_Phi) and b = y_Phi / y_gamma (etc.).
@@ -54,7 +54,7 @@ CSV_COLUMNS = (
     "y_gamma", "y_gamma_err", "y_gamma_sys", "beta", "beta_err", "beta_sys",
     "phi_j_fit", "phi_j_fit_err", "phi_j_fit_sys", "correction_c", "correction_c_err", "correction_omega",
     "correction_omega_err", "paper_a", "paper_a_err", "paper_b", "paper_b_err", "a_vs_paper_sigma",
-    "b_vs_paper_sigma",
+    "b_vs_paper_sigma", "dynamics", "dim",
 )
 
 
@@ -114,6 +114,7 @@ def _row(model: str, fit: CollapseFit, systematic: dict[str, float], system: tup
                                                paper[1]),
         "b_vs_paper_sigma": in_combined_sigmas(fit.b - paper[2], fit.b_err, systematic.get("b_sys", math.nan),
                                                paper[3]),
+        "dynamics": system[0], "dim": system[1],
     }
 
 
@@ -153,7 +154,11 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
     olsson_teitel: dict[str, dict[str, Any]] = {}
     mu_i: dict[str, dict[str, Any]] = {}
     for model in models_in(rows):
-        system = system_of(rows, model)
+        try:
+            system = model_system(rows, model)
+        except CollapseError as error:
+            errors.append(f"{model}: {error}")
+            continue
         try:
             mu_i[model] = fit_mu_i(mu_i_data(rows, model), options.phi_j).as_row()
         except CollapseError as error:
@@ -206,7 +211,7 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
                     bagnold[model] = {"phi": float(raw.phi.min()), "slope": slope, "slope_err": slope_err,
                                       "expected_slope": expected, "regime": regime}
                 except CollapseError as error:
-                    errors.append(f"{model} Bagnold: {error}")
+                    errors.append(f"{model} low-density slope: {error}")
     if not results:
         raise CollapseError("no observable could be collapsed: " + "; ".join(errors))
     payload = {
@@ -228,9 +233,16 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
     return payload
 
 
-def has_table_i(rows: list[dict[str, Any]]) -> bool:
-    """Whether any exponent row has a Table I reference (3D inertial rows of a model and observable it lists)."""
-    return any(math.isfinite(row.get("paper_a", math.nan)) for row in rows)
+def compared_with_table_i(rows: list[dict[str, Any]]) -> bool:
+    """Whether the exponent ``rows`` are set beside Table I: some row is of Table I's system (3D inertial). A row
+    of a payload written before the rows said their system counts by whether it holds a Table I value."""
+    def of_table_i_system(row: dict[str, Any]) -> bool:
+        if "dynamics" in row:
+            return (row["dynamics"], row.get("dim", 3)) == TABLE_I_SYSTEM
+        value = row.get("paper_a")
+        return isinstance(value, int | float) and math.isfinite(value)
+
+    return any(of_table_i_system(row) for row in rows)
 
 
 def low_density_regime(check: dict[str, Any]) -> str:
@@ -240,7 +252,7 @@ def low_density_regime(check: dict[str, Any]) -> str:
 
 
 def format_table(payload: dict[str, Any]) -> str:
-    """Our exponents (± stat ± sys) beside Hatano's Table I, as plain text."""
+    """Our exponents (± stat ± sys) as plain text, beside Hatano's Table I for 3D inertial rows."""
 
     def number(value: float | None, *errors: float | None, digits: int = 3) -> str:
         if value is None or not math.isfinite(value):
@@ -256,7 +268,7 @@ def format_table(payload: dict[str, Any]) -> str:
         return (f" {number(row[f'paper_{name}'], row[f'paper_{name}_err']):>12} {deviation(row, name):>6}"
                 if with_table_i else "")
 
-    with_table_i = has_table_i(payload["exponents"])
+    with_table_i = compared_with_table_i(payload["exponents"])
     table_i_header = f" {'Table I':>12} {'dev':>6}" if with_table_i else ""
     lines = [f"{'observable':<13} {'model':<7} {'a ± stat ± sys':>22}{table_i_header} "
              f"{'b ± stat ± sys':>22}{table_i_header} {'chi2/dof':>12} {'marked':>7}"]

@@ -30,7 +30,7 @@ import numpy as np
 
 from jamrheo import io
 from jamrheo.analysis.collapse import CollapseError
-from jamrheo.analysis.table import OBSERVABLES, model_of
+from jamrheo.analysis.table import OBSERVABLES, model_of, row_dimension, row_dynamics
 from jamrheo.statistics import SEED_CONSISTENCY_P
 
 CONSISTENCY_P = SEED_CONSISTENCY_P
@@ -47,17 +47,16 @@ StateKey = tuple[str, str, int, float, float]
 def state_key(row: dict[str, Any]) -> StateKey:
     """(model, dynamics, dimension, φ, γ) of a results-table row, φ and γ rounded to MATCH_DIGITS digits.
     Raises CollapseError for a row without phi or rate, or with values that are not numbers."""
-    dynamics = row.get("inputs.dynamics") or row.get("dynamics") or "inertial"
-    dimension = row.get("inputs.dim") or row.get("dim") or 3
     try:
-        phi, rate, dim = float(row["phi"]), float(row["rate"]), int(dimension)
+        phi, rate = float(row["phi"]), float(row["rate"])
     except KeyError as missing:
         raise CollapseError(f"a row has no {missing} column") from None
     except (TypeError, ValueError) as error:
-        raise CollapseError(f"a row's phi, rate or dim is not a number ({error})") from None
+        raise CollapseError(f"a row's phi or rate is not a number ({error})") from None
     if not (math.isfinite(phi) and math.isfinite(rate)):  # an empty cell reads as NaN
         raise CollapseError(f"a row's phi or rate is not a number (phi = {phi}, rate = {rate})")
-    return (model_of(row), str(dynamics), dim, float(f"{phi:.{MATCH_DIGITS}g}"), float(f"{rate:.{MATCH_DIGITS}g}"))
+    return (model_of(row), row_dynamics(row), row_dimension(row), float(f"{phi:.{MATCH_DIGITS}g}"),
+            float(f"{rate:.{MATCH_DIGITS}g}"))
 
 
 @dataclass(frozen=True)

@@ -51,15 +51,16 @@ from scipy.optimize import OptimizeWarning, curve_fit
 
 from jamrheo.analysis.collapse import CollapseError, FloatArray, ScalingData
 from jamrheo.analysis.table import check_dynamics, model_of, row_dimension, row_dynamics, scaling_data
+from jamrheo.config import DEFAULT_DIAMETERS as DIAMETERS_OF_DIMENSION
 from jamrheo.config import RunConfig
 
 #: the table column of each dynamics' dimensionless number, and the power p of I ∝ P_zz**(-p)
 NUMBER_COLUMNS = {"inertial": "inertial_number", "overdamped": "viscous_number"}
 PRESSURE_POWER = {"inertial": 0.5, "overdamped": 1.0}
 SYMBOLS = {"inertial": "I", "overdamped": "J"}
-#: columns where a table says its dynamics (``inputs.dynamics`` of the run's summary); absent: inertial
-#: jamrheo's defaults, for tables without ``inputs.diameters`` / ``inputs.large_fraction``
-DEFAULT_DIAMETERS: tuple[float, float] = RunConfig.model_fields["diameters"].default
+#: jamrheo's defaults, for tables without ``inputs.diameters`` / ``inputs.large_fraction`` (the diameters: the
+#: row's dimension's, ``config.DEFAULT_DIAMETERS``; these are the 3D ones, the default of the functions below)
+DEFAULT_DIAMETERS: tuple[float, float] = DIAMETERS_OF_DIMENSION[3]
 DEFAULT_LARGE_FRACTION: float = RunConfig.model_fields["large_fraction"].default
 #: the reservoir damping of the overdamped dynamics in jamrheo's units
 ZETA_B = 1.0
@@ -93,12 +94,14 @@ def _system(row: Mapping[str, Any], zeta_b: float | None) -> tuple[int, float]:
 
 
 def _geometry(row: Mapping[str, Any]) -> tuple[tuple[float, float], float]:
-    """(diameters, large_fraction) of a table row, jamrheo's defaults where the row does not say."""
-    diameters: Any = row.get("inputs.diameters", DEFAULT_DIAMETERS)
+    """(diameters, large_fraction) of a table row, jamrheo's defaults (of its dimension) where the row does not
+    say."""
+    default = DIAMETERS_OF_DIMENSION.get(row_dimension(row), DEFAULT_DIAMETERS)
+    diameters: Any = row.get("inputs.diameters", default)
     if isinstance(diameters, str):
         diameters = json.loads(diameters)
     if isinstance(diameters, float) and diameters != diameters:  # an empty cell
-        diameters = DEFAULT_DIAMETERS
+        diameters = default
     fraction = row.get("inputs.large_fraction", DEFAULT_LARGE_FRACTION)
     if not isinstance(fraction, int | float) or fraction != fraction:
         fraction = DEFAULT_LARGE_FRACTION

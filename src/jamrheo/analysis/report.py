@@ -16,7 +16,7 @@ from typing import Any
 
 from jamrheo import io
 from jamrheo.analysis import plots
-from jamrheo.analysis.analyze import has_table_i, low_density_regime
+from jamrheo.analysis.analyze import compared_with_table_i, low_density_regime
 from jamrheo.analysis.collapse import CollapseError
 from jamrheo.analysis.table import (
     OBSERVABLES,
@@ -81,8 +81,11 @@ def embedded_figure(png: Path, title: str, caption: str = "") -> str:
 
 
 def notation_text(rows: list[dict[str, Any]]) -> str:
-    """What the exponent table of ``rows`` shows, as text (Markdown); with or without Table I beside it."""
-    return NOTATION_TEXT + (TABLE_I_NOTE if has_table_i(rows) else NO_TABLE_I_NOTE)
+    """What the exponent table of ``rows`` shows, as text (Markdown): with Table I beside it, or why not (nothing
+    about Table I without rows)."""
+    if not rows:
+        return NOTATION_TEXT
+    return NOTATION_TEXT + (TABLE_I_NOTE if compared_with_table_i(rows) else NO_TABLE_I_NOTE)
 
 
 def notation_html(rows: list[dict[str, Any]]) -> str:
@@ -90,7 +93,7 @@ def notation_html(rows: list[dict[str, Any]]) -> str:
 
 
 #: Columns of the exponent table, in both renderings (HTML header cells, Markdown header cells); the Table I
-#: columns are left out for a system Table I was not measured in (``analyze.has_table_i``).
+#: columns are left out for a system Table I was not measured in (``analyze.compared_with_table_i``).
 _TABLE_I_COLUMNS = frozenset({"a, Table I", "b, Table I"})
 _EXPONENT_COLUMNS = (
     ("observable", "observable"), ("model", "model"), ("a ± stat ± sys", "a ± stat ± sys"),
@@ -102,7 +105,7 @@ _EXPONENT_COLUMNS = (
 
 def _columns(rows: list[dict[str, Any]]) -> list[int]:
     """Indices into _EXPONENT_COLUMNS shown for ``rows``."""
-    with_table_i = has_table_i(rows)
+    with_table_i = compared_with_table_i(rows)
     return [index for index, (_, name) in enumerate(_EXPONENT_COLUMNS) if with_table_i or name not in _TABLE_I_COLUMNS]
 
 
@@ -129,8 +132,9 @@ def exponent_table(rows: list[dict[str, Any]]) -> str:
     of points."""
     shown = _columns(rows)
     header = "".join(f"<th>{_EXPONENT_COLUMNS[index][0]}</th>" for index in shown)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(_exponent_cells(row)[index])}</td>" for index in shown)
-                   + "</tr>" for row in rows)
+    cells = [_exponent_cells(row) for row in rows]
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(row[index])}</td>" for index in shown) + "</tr>"
+                   for row in cells)
     return f"<table id='exponents'><tr>{header}</tr>{body}</table>"
 
 
@@ -143,8 +147,8 @@ def exponent_markdown(rows: list[dict[str, Any]]) -> str:
     """The exponent table of ``exponent_table`` as a Markdown table (for ``claims.md`` and READMEs)."""
     shown = _columns(rows)
     lines = ["| " + " | ".join(_EXPONENT_COLUMNS[index][1] for index in shown) + " |", "|" + "---|" * len(shown)]
-    lines += ["| " + " | ".join(markdown_cell(_exponent_cells(row)[index]) for index in shown) + " |"
-              for row in rows]
+    cells = [_exponent_cells(row) for row in rows]
+    lines += ["| " + " | ".join(markdown_cell(row[index]) for index in shown) + " |" for row in cells]
     return "\n".join(lines) + "\n"
 
 

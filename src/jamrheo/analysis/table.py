@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from jamrheo.analysis.collapse import CollapseError, ScalingData
+from jamrheo.config import DYNAMICS
 from jamrheo.statistics import combine_seeds
 
 OBSERVABLES = ("shear_stress", "pressure_zz", "temperature")
@@ -41,10 +42,9 @@ COMBINED = (*OBSERVABLES, "pressure", "coordination", "dissipation_rate", "power
 MARK_UNCONVERGED = "unconverged"
 MARK_NON_STATIONARY = "non-stationary"
 MARK_INCONSISTENT = "inconsistent seeds"
-DYNAMICS = ("inertial", "overdamped")
 #: where a row says its dynamics and dimension (tables without them are Hatano's: inertial, 3D)
 DYNAMICS_COLUMNS = ("inputs.dynamics", "dynamics")
-DIMENSION_COLUMN = "inputs.dim"
+DIMENSION_COLUMNS = ("inputs.dim", "dim")
 
 
 def read_table(path: Path) -> list[dict[str, Any]]:
@@ -277,12 +277,23 @@ def row_dynamics(row: Mapping[str, Any]) -> str:
 
 
 def row_dimension(row: Mapping[str, Any]) -> int:
-    """The dimension of a table row, 2 or 3 (3 for a table without the column)."""
-    value = row.get(DIMENSION_COLUMN, 3)
-    return int(value) if isinstance(value, int | float) and value == value else 3
+    """The dimension of a table row (3 for a table without the column or with an empty cell); CollapseError for
+    a value that is not a whole number."""
+    for column in DIMENSION_COLUMNS:
+        value = row.get(column)
+        if value is None or (isinstance(value, float) and value != value) or value == "":
+            continue
+        try:
+            dimension = float(value)
+        except (TypeError, ValueError):
+            raise CollapseError(f"a row's {column} is not a number ({value!r})") from None
+        if dimension != int(dimension):
+            raise CollapseError(f"a row's {column} is not a whole number ({value!r})")
+        return int(dimension)
+    return 3
 
 
-def system_of(rows: list[dict[str, Any]], model: str) -> tuple[str, int]:
+def model_system(rows: list[dict[str, Any]], model: str) -> tuple[str, int]:
     """(dynamics, dimension) of one model's rows; CollapseError when the rows mix systems or there are none."""
     systems = {(row_dynamics(row), row_dimension(row)) for row in rows if model_of(row) == model}
     if len(systems) != 1:

@@ -285,3 +285,16 @@ def test_correction_to_scaling_is_fitted_when_the_data_need_it():
     assert abs(with_correction.a - A_TRUE) < abs(plain.a - A_TRUE)
     assert abs(with_correction.a - A_TRUE) < 3 * with_correction.a_err + 0.02
     assert with_correction.correction_amplitude is not None and with_correction.correction_amplitude > 0
+
+
+def test_a_figure_drawn_again_from_the_same_data_has_the_same_bytes(tmp_path):
+    # a reanalysis must not change a committed figure whose content did not change (the PDF carries no date)
+    import time
+
+    from jamrheo.analysis import plots
+
+    datasets = {"linear": synthetic_data(seed=2)}
+    first = [path.read_bytes() for path in plots.flow_curves(datasets, "shear_stress", tmp_path / "first")]
+    time.sleep(1.1)  # past the one-second resolution of a PDF date
+    second = [path.read_bytes() for path in plots.flow_curves(datasets, "shear_stress", tmp_path / "second")]
+    assert first[1].startswith(b"%PDF") and first == second

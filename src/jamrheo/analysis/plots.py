@@ -139,8 +139,11 @@ def _save(figure: Any, target: Path) -> list[Path]:
     written = []
     for suffix in (".png", ".pdf"):
         path = target.with_suffix(suffix)
+        # no creation date in the PDF: the same data give the same bytes, so a reanalysis leaves a committed
+        # figure unchanged unless its content changed
+        metadata = {"CreationDate": None} if suffix == ".pdf" else None
         with io.atomic_path(path) as temporary:
-            figure.savefig(temporary, format=suffix[1:], dpi=130)
+            figure.savefig(temporary, format=suffix[1:], dpi=130, metadata=metadata)
         written.append(path)
     plt.close(figure)
     return written

@@ -93,7 +93,10 @@ def write_synthetic_table(path, **extra_columns):
                                           **extra_columns})
                 row[observable] = data.value[i]
                 row[f"{observable}_err"] = data.error[i]
-    rows = list(columns.values())
+    write_rows(path, list(columns.values()))
+
+
+def write_rows(path, rows):
     with open(path, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
         writer.writeheader()
@@ -226,10 +229,7 @@ def test_a_model_whose_rows_mix_dynamics_is_reported_and_the_others_are_analysed
         rows = list(csv.DictReader(handle))
     for index, row in enumerate(rows):
         row["inputs.dynamics"] = "overdamped" if row["model"] == "hertz" and index % 2 else "inertial"
-    with open(table, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(table, rows)
     payload = analyze_table(table, tmp_path, AnalysisOptions(bootstrap=0, systematics=False, phi_j_fit=False))
     assert {row["model"] for row in payload["exponents"]} == {"linear"}
     assert any(error.startswith("hertz: ") and "one dynamics and dimension" in error for error in payload["errors"])

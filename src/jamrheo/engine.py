@@ -84,9 +84,9 @@ def bidisperse_system(
 
     ``diameters`` [d]: (large, small); by default the dimension's own mixture (``config.DEFAULT_DIAMETERS``:
     Hatano's 1 : 0.7 spheres, Olsson–Teitel's 1.4 : 1 disks). The first ``round(large_fraction * n)``
-    particles are large; masses are (d / d_large)**dimension, so the
-    large mass is 1. The box has the shape ``box_aspect`` (2D: its y and z entries) and the volume (area) that
-    gives exactly ``phi``. Deterministic for a given ``seed`` (numpy's PCG64); in 2D the x coordinates are 0.
+    particles are large; masses are (d / d_large)**dimension, so the large mass is 1. The box has the shape
+    ``box_aspect`` (2D: its y and z entries) and the volume (area) that gives exactly ``phi``. Deterministic for
+    a given ``seed`` (numpy's PCG64); in 2D the x coordinates are 0.
     """
     if dimension not in DEFAULT_DIAMETERS:
         raise ValueError(f"dimension: must be 2 or 3 (got {dimension})")
@@ -151,7 +151,6 @@ SAMPLE_COLUMNS = (
     "step", "p_xx", "p_yy", "p_zz", "p_yz", "p_xz", "p_xy",
     "kinetic_energy", "elastic_energy", "dissipation_rate", "contacts", "max_overlap",
 )
-
 
 
 #: steps between two re-orderings of the particles in memory (``ShearSimulation.sort_every``), when on

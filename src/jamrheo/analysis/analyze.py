@@ -260,6 +260,8 @@ def format_table(payload: dict[str, Any]) -> str:
         shown = [f"{error:.{digits}f}" for error in errors if error is not None and math.isfinite(error)]
         return " ± ".join([f"{value:.{digits}f}", *shown])
 
+    with_table_i = compared_with_table_i(payload["exponents"])
+
     def deviation(row: dict[str, Any], name: str) -> str:
         value = row.get(f"{name}_vs_paper_sigma")
         return f"{value:+.1f}σ" if value is not None and math.isfinite(value) else "–"
@@ -268,7 +270,6 @@ def format_table(payload: dict[str, Any]) -> str:
         return (f" {number(row[f'paper_{name}'], row[f'paper_{name}_err']):>12} {deviation(row, name):>6}"
                 if with_table_i else "")
 
-    with_table_i = compared_with_table_i(payload["exponents"])
     table_i_header = f" {'Table I':>12} {'dev':>6}" if with_table_i else ""
     lines = [f"{'observable':<13} {'model':<7} {'a ± stat ± sys':>22}{table_i_header} "
              f"{'b ± stat ± sys':>22}{table_i_header} {'chi2/dof':>12} {'marked':>7}"]

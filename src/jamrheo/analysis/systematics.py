@@ -99,7 +99,6 @@ class Systematics:
 
     variants: list[Variant] = field(default_factory=list)
 
-
     def errors(self, fit: CollapseFit, phi_j_fitted: bool) -> dict[str, float]:
         """a_sys, b_sys, y_gamma_sys, beta_sys, and phi_j_sys (NaN unless phi_J is fitted).
 

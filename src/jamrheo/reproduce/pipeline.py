@@ -424,7 +424,7 @@ def analyze_and_report(
 <table id='claims-summary'><tr><th>#</th><th>claim</th><th>verdict</th><th>checks</th></tr>{verdicts}</table>
 <h2>{exponents_heading}</h2>
 {notation_html(exponent_rows)}{sys_note}
-{exponent_table(payload["exponents"]) if payload else "<p>No exponents: " + html.escape(analysis_error or "") + "</p>"}
+{exponent_table(exponent_rows) if payload else "<p>No exponents: " + html.escape(analysis_error or "") + "</p>"}
 {_list_section("Not collapsed", (payload or {}).get("errors", []))}
 {_list_section("Marked points (excluded or with inflated errors)", _marked_items(payload))}
 <h2>Every check of the claims</h2>

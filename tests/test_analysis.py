@@ -298,3 +298,15 @@ def test_a_figure_drawn_again_from_the_same_data_has_the_same_bytes(tmp_path):
     time.sleep(1.1)  # past the one-second resolution of a PDF date
     second = [path.read_bytes() for path in plots.flow_curves(datasets, "shear_stress", tmp_path / "second")]
     assert first[1].startswith(b"%PDF") and first == second
+
+
+def test_the_report_metadata_names_the_seeds_of_a_results_table_and_of_a_runs_table(tmp_path):
+    # A results table combines seeds into one row per state point and lists them in "seeds" (a JSON list); a
+    # runs table has one "inputs.seed" per row. Reading only the latter printed "n/a" for every results table.
+    from jamrheo.analysis.report import metadata_table
+
+    combined = [{"seeds": "[1, 3]"}, {"seeds": "[2]"}, {"seeds": "[1]"}]
+    runs = [{"inputs.seed": 4.0}, {"inputs.seed": 2.0}, {"inputs.seed": float("nan")}]
+    assert "<th>seeds</th><td>1, 2, 3</td>" in metadata_table(combined, tmp_path / "results.csv", {})
+    assert "<th>seeds</th><td>2, 4</td>" in metadata_table(runs, tmp_path / "runs.csv", {})
+    assert "<th>seeds</th><td>n/a</td>" in metadata_table([{}], tmp_path / "results.csv", {})

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import base64
 import html
+import json
 import math
 import platform
 from importlib.metadata import PackageNotFoundError, version
@@ -55,6 +56,21 @@ def _versions() -> dict[str, str]:
 def _distinct(rows: list[dict[str, Any]], column: str) -> str:
     values = sorted({row[column] for row in rows if column in row and row[column] == row[column]}, key=str)
     return ", ".join(f"{value:g}" if isinstance(value, float) else str(value) for value in values) or "n/a"
+
+
+def _seeds(rows: list[dict[str, Any]]) -> str:
+    """The seeds behind ``rows``: a results table lists each state point's seeds in ``seeds`` (a JSON list, the
+    seeds combined into that row); a runs table has one ``inputs.seed`` per row."""
+    seeds: set[int] = set()
+    for row in rows:
+        listed = row.get("seeds")
+        if isinstance(listed, str) and listed.startswith("["):
+            seeds.update(int(seed) for seed in json.loads(listed))
+        elif isinstance(listed, list):
+            seeds.update(int(seed) for seed in listed)
+        elif _finite(row.get("inputs.seed")):
+            seeds.add(int(row["inputs.seed"]))
+    return ", ".join(str(seed) for seed in sorted(seeds)) or "n/a"
 
 
 def _finite(value: Any) -> bool:
@@ -159,7 +175,7 @@ def metadata_table(rows: list[dict[str, Any]], table: Path, options: dict[str, A
         "results table": str(table), "state points": str(len(rows)),
         "N": _distinct(rows, "inputs.n"), "strain": _distinct(rows, "inputs.strain"),
         "transient strain": _distinct(rows, "inputs.transient"), "dt": _distinct(rows, "dt"),
-        "seeds": _distinct(rows, "inputs.seed"), "engine versions in table": _distinct(rows, "jamrheo_version"),
+        "seeds": _seeds(rows), "engine versions in table": _distinct(rows, "jamrheo_version"),
         "analysis options": ", ".join(f"{key}={value}" for key, value in options.items()),
         **(extra or {}),
         **{f"version of {name}": value for name, value in _versions().items()},

@@ -2,7 +2,9 @@
 driven by Playwright from pip; ``.ci/run`` installs both). Skipped, saying why, where either is missing."""
 
 import os
+import re
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -49,6 +51,54 @@ def test_report_displays_every_figure_and_table_in_chromium(tmp_path):
                 assert claim.verdict in summary
             assert page.locator("table#static tr").count() == 1 + 2
             assert page.locator("table#metadata").count() == 1
+            assert page_errors == []
+        finally:
+            browser.close()
+
+
+RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
+COMMITTED_REPORTS = sorted(RESULTS.glob("*/report.html")) if RESULTS.is_dir() else []
+
+
+def _claims_md_verdicts(claims_md: Path) -> dict[str, str]:
+    """Claim number -> verdict, from the summary table of a committed ``claims.md``."""
+    verdicts = {}
+    for line in claims_md.read_text().splitlines():
+        match = re.match(r"^\| (\d+) \| .* \| \*\*(agrees|disagrees|undetermined)\*\* \|", line)
+        if match:
+            verdicts[match.group(1)] = match.group(2)
+    return verdicts
+
+
+@pytest.mark.skipif(not COMMITTED_REPORTS, reason="no committed reports under docs/results (not a source checkout)")
+@pytest.mark.parametrize("report", COMMITTED_REPORTS, ids=lambda path: path.parent.name)
+def test_a_committed_report_displays_in_chromium_and_agrees_with_its_claims_md(report):
+    # What a reader opens is the committed file, not a report drawn from a synthetic table: every embedded figure
+    # must decode and be laid out, the tables must be there, and its verdicts must be those of claims.md beside it.
+    sync_api = _playwright()
+    embedded = len(re.findall(r"<img ", report.read_text()))
+    verdicts = _claims_md_verdicts(report.parent / "claims.md")
+    assert embedded >= 5 and verdicts, (embedded, verdicts)
+    with sync_api.sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        try:
+            page = browser.new_page()
+            page_errors: list[str] = []
+            page.on("pageerror", lambda error: page_errors.append(str(error)))
+            page.goto(report.as_uri(), wait_until="load")
+            images = page.evaluate(
+                "Array.from(document.images, image => ({alt: image.alt, complete: image.complete,"
+                " width: image.naturalWidth, shown: image.getBoundingClientRect().width}))")
+            assert len(images) == embedded
+            for image in images:
+                assert image["complete"] and image["width"] > 0 and image["shown"] > 0, image
+            for table in ("exponents", "claims", "metadata"):
+                assert page.locator(f"table#{table} tr").count() > 1, table
+            rows = page.evaluate(
+                "Array.from(document.querySelectorAll('table#claims-summary tr'), row =>"
+                " Array.from(row.cells, cell => cell.innerText))")
+            shown = {cells[0]: cells[2] for cells in rows[1:]}
+            assert shown == verdicts
             assert page_errors == []
         finally:
             browser.close()

@@ -1,6 +1,7 @@
 """The reproduction report as a reader sees it: rendered by headless Chromium (the Debian package ``chromium``,
 driven by Playwright from pip; ``.ci/run`` installs both). Skipped, saying why, where either is missing."""
 
+import contextlib
 import os
 import re
 import shutil
@@ -21,13 +22,11 @@ def _playwright():
     return sync_api
 
 
-def test_report_displays_every_figure_and_table_in_chromium(tmp_path):
+@contextlib.contextmanager
+def _displayed(report: Path):
+    """``(page, images, page_errors)`` of ``report`` loaded in headless Chromium; each image as the browser decoded
+    (``complete``, natural ``width``) and laid it out (``shown``: its width on the page)."""
     sync_api = _playwright()
-    table = write_paper_like_table(tmp_path / "results.csv")
-    claims, report, analysis_error, _, figures = analyze_and_report(tmp_path, table, load_preset(TINY_PRESET))
-    # Figs. 1-5 and the mu(I) figure, PNG and PDF (the paper-like table has no xi: no xi figure)
-    assert analysis_error is None and len(figures) == 12
-
     with sync_api.sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
         try:
@@ -38,22 +37,33 @@ def test_report_displays_every_figure_and_table_in_chromium(tmp_path):
             images = page.evaluate(
                 "Array.from(document.images, image => ({alt: image.alt, complete: image.complete,"
                 " width: image.naturalWidth, shown: image.getBoundingClientRect().width}))")
-            assert [image["alt"][:6] for image in images] == [f"Fig. {number}" for number in range(1, 6)] + ["μ(I): "]
-            for image in images:  # decoded by the browser, and laid out with a size
-                assert image["complete"] and image["width"] > 0 and image["shown"] > 0, image
-            # the exponent table (6 rows: 2 models x 3 observables, ours beside Table I) and the claims tables
-            assert page.locator("table#exponents tr").count() == 1 + 6
-            assert "Table I" in page.locator("table#exponents").inner_text()
-            assert page.locator("table#claims-summary tr").count() == 1 + 10  # the paper's eight, xi, the two forms
-            assert page.locator("table#claims tr").count() == 1 + sum(len(claim.checks) for claim in claims)
-            summary = page.locator("table#claims-summary").inner_text()
-            for claim in claims:
-                assert claim.verdict in summary
-            assert page.locator("table#static tr").count() == 1 + 2
-            assert page.locator("table#metadata").count() == 1
-            assert page_errors == []
+            yield page, images, page_errors
         finally:
             browser.close()
+
+
+def test_report_displays_every_figure_and_table_in_chromium(tmp_path):
+    _playwright()  # skip before the analysis where no browser can show its result
+    table = write_paper_like_table(tmp_path / "results.csv")
+    claims, report, analysis_error, _, figures = analyze_and_report(tmp_path, table, load_preset(TINY_PRESET))
+    # Figs. 1-5 and the mu(I) figure, PNG and PDF (the paper-like table has no xi: no xi figure)
+    assert analysis_error is None and len(figures) == 12
+
+    with _displayed(report) as (page, images, page_errors):
+        assert [image["alt"][:6] for image in images] == [f"Fig. {number}" for number in range(1, 6)] + ["μ(I): "]
+        for image in images:  # decoded by the browser, and laid out with a size
+            assert image["complete"] and image["width"] > 0 and image["shown"] > 0, image
+        # the exponent table (6 rows: 2 models x 3 observables, ours beside Table I) and the claims tables
+        assert page.locator("table#exponents tr").count() == 1 + 6
+        assert "Table I" in page.locator("table#exponents").inner_text()
+        assert page.locator("table#claims-summary tr").count() == 1 + 10  # the paper's eight, xi, the two forms
+        assert page.locator("table#claims tr").count() == 1 + sum(len(claim.checks) for claim in claims)
+        summary = page.locator("table#claims-summary").inner_text()
+        for claim in claims:
+            assert claim.verdict in summary
+        assert page.locator("table#static tr").count() == 1 + 2
+        assert page.locator("table#metadata").count() == 1
+        assert page_errors == []
 
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
@@ -75,30 +85,18 @@ def _claims_md_verdicts(claims_md: Path) -> dict[str, str]:
 def test_a_committed_report_displays_in_chromium_and_agrees_with_its_claims_md(report):
     # What a reader opens is the committed file, not a report drawn from a synthetic table: every embedded figure
     # must decode and be laid out, the tables must be there, and its verdicts must be those of claims.md beside it.
-    sync_api = _playwright()
     embedded = len(re.findall(r"<img ", report.read_text()))
     verdicts = _claims_md_verdicts(report.parent / "claims.md")
     assert embedded >= 5 and verdicts, (embedded, verdicts)
-    with sync_api.sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
-        try:
-            page = browser.new_page()
-            page_errors: list[str] = []
-            page.on("pageerror", lambda error: page_errors.append(str(error)))
-            page.goto(report.as_uri(), wait_until="load")
-            images = page.evaluate(
-                "Array.from(document.images, image => ({alt: image.alt, complete: image.complete,"
-                " width: image.naturalWidth, shown: image.getBoundingClientRect().width}))")
-            assert len(images) == embedded
-            for image in images:
-                assert image["complete"] and image["width"] > 0 and image["shown"] > 0, image
-            for table in ("exponents", "claims", "metadata"):
-                assert page.locator(f"table#{table} tr").count() > 1, table
-            rows = page.evaluate(
-                "Array.from(document.querySelectorAll('table#claims-summary tr'), row =>"
-                " Array.from(row.cells, cell => cell.innerText))")
-            shown = {cells[0]: cells[2] for cells in rows[1:]}
-            assert shown == verdicts
-            assert page_errors == []
-        finally:
-            browser.close()
+    with _displayed(report) as (page, images, page_errors):
+        assert len(images) == embedded
+        for image in images:
+            assert image["complete"] and image["width"] > 0 and image["shown"] > 0, image
+        for table in ("exponents", "claims", "metadata"):
+            assert page.locator(f"table#{table} tr").count() > 1, table
+        rows = page.evaluate(
+            "Array.from(document.querySelectorAll('table#claims-summary tr'), row =>"
+            " Array.from(row.cells, cell => cell.innerText))")
+        shown = {cells[0]: cells[2] for cells in rows[1:]}
+        assert shown == verdicts
+        assert page_errors == []

@@ -1,5 +1,6 @@
 """Campaigns as a user runs them: validation, sweeps, resumption after kill -9, failures, locks, clusters."""
 
+import csv
 import json
 import os
 import signal
@@ -165,9 +166,25 @@ def test_sweep_writes_results_skips_finished_points_and_runs_only_new_ones(tmp_p
     assert len(project.find_jobs({"phi": 0.64})) == 1
 
 
-def test_seeds_of_a_state_point_are_combined_into_one_row(tmp_path):
-    import csv
+def test_status_tables_writes_the_tables_of_the_points_finished_so_far(tmp_path):
+    # A long campaign is analysed or compared before it ends: a sweep writes its tables only at the end
+    path = write_campaign(tmp_path, TINY.format(phi="[0.6]"))
+    nothing_done = jamrheo("status", str(path), "--tables")
+    assert nothing_done.returncode == 1 and "no point of this campaign has finished yet" in nothing_done.stderr
+    assert not (tmp_path / "workspace" / "results.csv").exists()
+    assert jamrheo("sweep", str(path), "--workers", "1", "--quiet").returncode == 0
+    write_campaign(tmp_path, TINY.format(phi="[0.6, 0.62]"))  # a second point, pending
+    (tmp_path / "workspace" / "results.csv").unlink()
+    assert jamrheo("status", str(path)).returncode == 0 and not (tmp_path / "workspace" / "results.csv").exists()
+    status = jamrheo("status", str(path), "--tables")
+    assert status.returncode == 0, status.stderr
+    assert "(1 of 2 points done)" in status.stdout
+    with open(tmp_path / "workspace" / "results.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [float(row["phi"]) for row in rows] == [0.6]
 
+
+def test_seeds_of_a_state_point_are_combined_into_one_row(tmp_path):
     path = write_campaign(tmp_path, TINY.format(phi="[0.6]") + "seeds = [1, 2, 3]\n")
     result = jamrheo("sweep", str(path), "--workers", "2", "--quiet")
     assert result.returncode == 0, result.stderr

@@ -78,6 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     status = commands.add_parser("status", help="done / running / pending / failed points of a campaign.toml")
     status.add_argument("campaign", type=Path)
+    status.add_argument("--tables", action="store_true",
+                        help="also write runs.csv and results.csv from the points finished so far (a sweep writes "
+                             "them only when it ends), to analyze or compare a campaign still running")
 
     for name, help_text in (("analyze", "fit scaling exponents (exponents.json/.csv), 3D inertial ones by Table I"),
                             ("report", "HTML report with flow curves, collapses and the exponent table")):
@@ -230,9 +233,11 @@ def _sweep(arguments: argparse.Namespace) -> int:
 
 def _status(arguments: argparse.Namespace) -> int:
     from jamrheo.campaign import CampaignError, load_campaign, point_statuses
+    from jamrheo.campaign.results import write_results
 
     try:
-        statuses = point_statuses(load_campaign(arguments.campaign))
+        campaign = load_campaign(arguments.campaign)
+        statuses = point_statuses(campaign)
     except CampaignError as error:
         print(f"jamrheo: error: {error}", file=sys.stderr)
         return 2
@@ -244,6 +249,19 @@ def _status(arguments: argparse.Namespace) -> int:
     counts = {state: sum(1 for status in statuses if status.state == state)
               for state in ("done", "stale", "running", "pending", "failed")}
     print("  ".join(f"{state}: {count}" for state, count in counts.items()))
+    if not arguments.tables:
+        return 0
+    if counts["done"] == 0:
+        print("jamrheo: error: --tables: no point of this campaign has finished yet; no table written",
+              file=sys.stderr)
+        return 1
+    # no sweep lock: the tables are written atomically, and a running sweep rewrites them, complete, when it ends
+    try:
+        table = write_results(campaign)
+    except CampaignError as error:
+        print(f"jamrheo: error: {error}", file=sys.stderr)
+        return 2
+    print(f"-> {table} ({counts['done']} of {len(statuses)} points done)")
     return 0
 
 

@@ -14,7 +14,7 @@ import h5py
 import numpy as np
 import pytest
 
-from jamrheo.campaign import CampaignConfig, load_campaign, sweep_lock
+from jamrheo.campaign import CampaignConfig, CampaignError, load_campaign, sweep_lock
 from jamrheo.run import TIMING_FIELDS
 
 TINY = """
@@ -170,7 +170,7 @@ def test_status_tables_writes_the_tables_of_the_points_finished_so_far(tmp_path)
     # A long campaign is analysed or compared before it ends: a sweep writes its tables only at the end
     path = write_campaign(tmp_path, TINY.format(phi="[0.6]"))
     nothing_done = jamrheo("status", str(path), "--tables")
-    assert nothing_done.returncode == 1 and "no point of this campaign has finished yet" in nothing_done.stderr
+    assert nothing_done.returncode == 1 and "no run of this campaign has finished yet" in nothing_done.stderr
     assert not (tmp_path / "workspace" / "results.csv").exists()
     assert jamrheo("sweep", str(path), "--workers", "1", "--quiet").returncode == 0
     write_campaign(tmp_path, TINY.format(phi="[0.6, 0.62]"))  # a second point, pending
@@ -178,10 +178,27 @@ def test_status_tables_writes_the_tables_of_the_points_finished_so_far(tmp_path)
     assert jamrheo("status", str(path)).returncode == 0 and not (tmp_path / "workspace" / "results.csv").exists()
     status = jamrheo("status", str(path), "--tables")
     assert status.returncode == 0, status.stderr
-    assert "(1 of 2 points done)" in status.stdout
+    assert "(1 of 2 runs done)" in status.stdout
     with open(tmp_path / "workspace" / "results.csv") as handle:
         rows = list(csv.DictReader(handle))
     assert [float(row["phi"]) for row in rows] == [0.6]
+
+
+def test_writers_of_the_tables_take_turns(tmp_path, monkeypatch):
+    # While one process writes the tables (a sweep at its end), another (status --tables) waits for it rather than
+    # racing it: the last to write must have read every finished point
+    from jamrheo.campaign import results
+    from jamrheo.campaign.locks import TABLES_LOCK, exclusive_lock
+
+    campaign = load_campaign(write_campaign(tmp_path, TINY.format(phi="[0.6]")))
+    monkeypatch.setattr(results, "TABLES_LOCK_WAIT_SECONDS", 0.2)
+    with exclusive_lock(campaign.root / TABLES_LOCK, {"pid": 0}) as taken:
+        assert taken
+        with pytest.raises(CampaignError, match="being written by another process"):
+            results.write_results(campaign)
+    assert not (campaign.root / results.RESULTS_CSV).exists()
+    results.write_results(campaign)  # the lock released: an empty campaign's tables are written
+    assert (campaign.root / results.RESULTS_CSV).exists()
 
 
 def test_seeds_of_a_state_point_are_combined_into_one_row(tmp_path):

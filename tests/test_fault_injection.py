@@ -6,7 +6,7 @@ done exactly once and bit-identical to an uninterrupted sweep.
 failure of the sweep.
 
 Two sweeps of 100 points and the worker restarts take a minute or two, so the test is marked slow; ``.ci/run``
-runs it (``pytest -m slow tests/test_fault_injection.py``).
+runs it (``pytest -m slow -n 0 tests/test_fault_injection.py``).
 """
 
 import json

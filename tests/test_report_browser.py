@@ -5,6 +5,7 @@ import contextlib
 import os
 import re
 import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -66,8 +67,19 @@ def test_report_displays_every_figure_and_table_in_chromium(tmp_path):
         assert page_errors == []
 
 
-RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
-COMMITTED_REPORTS = sorted(RESULTS.glob("*/report.html")) if RESULTS.is_dir() else []
+def _committed_reports() -> list[Path]:
+    """The reports git tracks under docs/results (a campaign writing into docs/results meanwhile adds none), or,
+    outside a git checkout, those present."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        listed = subprocess.run(["git", "-C", str(root), "ls-files", "docs/results/*/report.html"],
+                                capture_output=True, text=True, check=True).stdout.split()
+    except (OSError, subprocess.CalledProcessError):
+        return sorted(root.glob("docs/results/*/report.html"))
+    return [root / path for path in listed]
+
+
+COMMITTED_REPORTS = _committed_reports()
 
 
 def _claims_md_verdicts(claims_md: Path) -> dict[str, str]:

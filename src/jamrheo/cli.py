@@ -232,6 +232,7 @@ def _sweep(arguments: argparse.Namespace) -> int:
 
 
 def _status(arguments: argparse.Namespace) -> int:
+    from jamrheo.analysis.collapse import CollapseError
     from jamrheo.campaign import CampaignError, load_campaign, point_statuses
     from jamrheo.campaign.results import write_results
 
@@ -252,16 +253,19 @@ def _status(arguments: argparse.Namespace) -> int:
     if not arguments.tables:
         return 0
     if counts["done"] == 0:
-        print("jamrheo: error: --tables: no point of this campaign has finished yet; no table written",
+        stale = (f"; its {counts['stale']} finished run(s) are stale (another physics version: sweep "
+                 "--recompute-stale)") if counts["stale"] else ""
+        print(f"jamrheo: error: --tables: no run of this campaign has finished yet{stale}; no table written",
               file=sys.stderr)
         return 1
-    # no sweep lock: the tables are written atomically, and a running sweep rewrites them, complete, when it ends
+    # no sweep lock, so that a running campaign can be looked at: write_results takes the tables' own lock, so a
+    # sweep ending meanwhile writes its complete tables after this, or reads every point after this has written
     try:
         table = write_results(campaign)
-    except CampaignError as error:
+    except (CampaignError, CollapseError) as error:
         print(f"jamrheo: error: {error}", file=sys.stderr)
         return 2
-    print(f"-> {table} ({counts['done']} of {len(statuses)} points done)")
+    print(f"-> {table} ({counts['done']} of {len(statuses)} runs done)")
     return 0
 
 

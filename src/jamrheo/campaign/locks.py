@@ -1,4 +1,5 @@
-"""File locks of a campaign store: one per running point (``.running.lock``), one per sweep (``.sweep.lock``).
+"""File locks of a campaign store: one per running point (``.running.lock``), one per sweep (``.sweep.lock``),
+one over the writing of its tables (``.tables.lock``).
 
 They are ``flock`` locks, so they die with the process that holds them: a killed run never looks as if it
 were still running.
@@ -20,6 +21,9 @@ from jamrheo.campaign.spec import CampaignError
 
 RUNNING_LOCK = ".running.lock"
 SWEEP_LOCK = ".sweep.lock"
+TABLES_LOCK = ".tables.lock"
+#: How long a writer of the tables waits for another one (reading a summary per point takes milliseconds).
+TABLES_LOCK_WAIT_SECONDS = 600.0
 
 
 @contextmanager

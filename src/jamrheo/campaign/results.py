@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from jamrheo import io
+from jamrheo.campaign.locks import TABLES_LOCK, TABLES_LOCK_WAIT_SECONDS, exclusive_lock
+from jamrheo.campaign.spec import CampaignError
 from jamrheo.campaign.store import Campaign, job_state, read_summary, summary_identity, summary_physics_version
 
 RESULTS_CSV = "results.csv"
@@ -74,11 +78,18 @@ def write_results(campaign: Campaign) -> Path:
     from jamrheo.analysis.mu_i import add_mu_i_columns
     from jamrheo.analysis.table import combine_runs
 
-    rows = [row for _, row in finished_runs(campaign)]
-    write_table(rows, campaign.root / RUNS_CSV, campaign.root / RUNS_PARQUET)
-    combined = add_mu_i_columns(combine_runs(rows))
-    target = campaign.root / RESULTS_CSV
-    write_table(combined, target, campaign.root / RESULTS_PARQUET)
+    # Writers (a sweep at its end, ``jamrheo status --tables`` at any time) take turns over the whole read and write:
+    # atomic files alone would let one that read fewer finished points write last, leaving a partial table behind.
+    lock = campaign.root / TABLES_LOCK
+    with exclusive_lock(lock, {"pid": os.getpid(), "started": time.time()}, TABLES_LOCK_WAIT_SECONDS) as taken:
+        if not taken:
+            raise CampaignError(f"the tables of this campaign are being written by another process (it holds "
+                                f"{lock}) for more than {TABLES_LOCK_WAIT_SECONDS:.0f} s; try again")
+        rows = [row for _, row in finished_runs(campaign)]
+        write_table(rows, campaign.root / RUNS_CSV, campaign.root / RUNS_PARQUET)
+        combined = add_mu_i_columns(combine_runs(rows))
+        target = campaign.root / RESULTS_CSV
+        write_table(combined, target, campaign.root / RESULTS_PARQUET)
     return target
 
 

@@ -441,9 +441,6 @@ def analyze_and_report(
         "estimated cost": f"{cost.core_hours[0]:.2f}-{cost.core_hours[1]:.2f} core-hours ({cost.points} points)",
     })}"""
     stage("report")
-    report = out_dir / "report.html"
-    with io.atomic_path(report) as temporary:
-        temporary.write_text(html_page(f"jamrheo reproduce {preset.name}", body))
     heading = "Overdamped claims" if overdamped else "Claims of Hatano's paper"
     header = (f"# {heading}: preset `{preset.name}`\n\n"
               + "".join(f"- {key}: {value}\n" for key, value in session.items()))
@@ -452,6 +449,10 @@ def analyze_and_report(
     with io.atomic_path(out_dir / "claims.md") as temporary:
         temporary.write_text(claims_markdown(claims, header, table_i))
     io.write_json(out_dir / "claims.json", {"preset": preset.name, "claims": io.json_safe(claims_json(claims))})
+    # the report last: where it exists, the claims files beside it are of the same analysis
+    report = out_dir / "report.html"
+    with io.atomic_path(report) as temporary:
+        temporary.write_text(html_page(f"jamrheo reproduce {preset.name}", body))
     drawn = [path for figure in figures for path in (figure.png, figure.pdf)]
     drawn += [path for png, _, _ in beyond for path in (png, png.with_suffix(".pdf"))]
     return claims, report, analysis_error, computed, drawn

@@ -66,8 +66,6 @@ def _seeds(rows: list[dict[str, Any]]) -> str:
         listed = row.get("seeds")
         if isinstance(listed, str) and listed.startswith("["):
             seeds.update(int(seed) for seed in json.loads(listed))
-        elif isinstance(listed, list):
-            seeds.update(int(seed) for seed in listed)
         elif _finite(row.get("inputs.seed")):
             seeds.add(int(row["inputs.seed"]))
     return ", ".join(str(seed) for seed in sorted(seeds)) or "n/a"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -66,6 +67,24 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--checkpoint-seconds", type=float, default=600.0,
                      help="wall time between checkpoints in --out (default 600); a rerun resumes from the last")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    step_bias = commands.add_parser("step-bias", help="the time-step error of one state point: its sheared state "
+                                                      "branched at several steps (docs/conventions.md)")
+    for flag, destination, kind, help_text in _RUN_OPTIONS:
+        step_bias.add_argument(flag, dest=destination, type=kind, default=None, help=help_text)
+    step_bias.add_argument("--factors", default="0.25,0.5,1,2",
+                           help="the branches' steps as multiples of --dt, comma-separated (default 0.25,0.5,1,2)")
+    step_bias.add_argument("--branch-strain", type=float, default=0.01,
+                           help="strain each branch runs from the branch point (default 0.01)")
+    step_bias.add_argument("--branch-sample-every", type=int, default=None,
+                           help="configured steps between the branches' samples; each factor must divide it into "
+                                "whole steps (default: the point's --sample-every)")
+    step_bias.add_argument("--start-from", type=Path, default=None,
+                           help="branch the state of this run checkpoint of the same point (default: the end of "
+                                "the point's transient, run first)")
+    step_bias.add_argument("--out", type=Path, default=Path("jamrheo-step-bias"),
+                           help="output directory (default ./jamrheo-step-bias); a rerun continues there")
+    step_bias.add_argument("--quiet", action="store_true", help="no progress bar")
 
     sweep = commands.add_parser("sweep", help="run every unfinished state point of a campaign.toml")
     sweep.add_argument("campaign", type=Path, help="the campaign file (see docs/campaigns.md)")
@@ -141,15 +160,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _run(arguments: argparse.Namespace) -> int:
-    from jamrheo.run import run_state_point
-
+def _run_config(arguments: argparse.Namespace) -> RunConfig | None:
+    """The state point the run options name, or None after printing the one-line refusal."""
     given = {field: getattr(arguments, field) for _, field, _, _ in _RUN_OPTIONS}
     try:
         config = RunConfig(**{key: value for key, value in given.items() if value is not None})
     except ValidationError as error:
         print(f"jamrheo: error: {format_validation_error(error)}", file=sys.stderr)
-        return 2
+        return None
     from jamrheo.engine import check_threads
 
     if config.threads is not None:
@@ -157,7 +175,16 @@ def _run(arguments: argparse.Namespace) -> int:
             check_threads(config.threads)
         except ValueError as error:
             print(f"jamrheo: error: {error}", file=sys.stderr)
-            return 2
+            return None
+    return config
+
+
+def _run(arguments: argparse.Namespace) -> int:
+    from jamrheo.run import run_state_point
+
+    config = _run_config(arguments)
+    if config is None:
+        return 2
     summary_path = arguments.out / "summary.json"
     if summary_path.exists() and not arguments.overwrite:
         print(f"jamrheo: error: --out: {summary_path} exists; pass --overwrite to replace it", file=sys.stderr)
@@ -355,6 +382,48 @@ def _analyze(arguments: argparse.Namespace, with_report: bool) -> int:
     return 0
 
 
+#: StepBiasError names API parameters; the command's flags for them
+_STEP_BIAS_FLAGS = {"factors": "--factors", "branch_strain": "--branch-strain", "out": "--out",
+                    "start_from": "--start-from", "sample_every": "--branch-sample-every", "dt_rule": "--dt-rule",
+                    "transient": "--transient"}
+
+
+def _step_bias(arguments: argparse.Namespace) -> int:
+    from jamrheo.step_bias import COMPARED, StepBiasError, branch_time_steps, write_step_bias
+
+    config = _run_config(arguments)
+    if config is None:
+        return 2
+    try:
+        factors = [float(text) for text in arguments.factors.split(",")]
+    except ValueError:
+        print(f"jamrheo: error: --factors: comma-separated numbers > 0 (got {arguments.factors!r})", file=sys.stderr)
+        return 2
+    try:
+        result = branch_time_steps(config, factors, arguments.branch_strain, arguments.out,
+                                   arguments.branch_sample_every, arguments.start_from, progress=not arguments.quiet)
+    except StepBiasError as error:
+        parameter, _, rest = str(error).partition(":")
+        rest = rest.replace("sample_every", _STEP_BIAS_FLAGS["sample_every"])
+        message = f"{_STEP_BIAS_FLAGS.get(parameter, parameter)}:{rest}"
+        print(f"jamrheo: error: {message}", file=sys.stderr)
+        return 2
+    except SimulationError as error:
+        print(f"jamrheo: run failed: {error}", file=sys.stderr)
+        return 1
+    paths = write_step_bias(result, arguments.out)
+    print(f"branched at strain {result.start_strain:.4g}; coherent stretch {result.coherent_strain:.3g} strain; "
+          f"mean relative deviation (bias) and RMS from {result.finest.factor:g} dt over it:")
+    print("  factor  dt          " + "  ".join(f"{name + ' bias, rms':>36}" for name in COMPARED) + "  separated at")
+    for row in result.rows():
+        cells = "  ".join(f"{row[name]:>11.5g} {row[name + '_bias']:>+11.2e} {row[name + '_deviation']:>10.2e}"
+                          for name in COMPARED)
+        separated = "-" if math.isnan(row["separation_strain"]) else f"{row['separation_strain']:.3g}"
+        print(f"  {row['factor']:<6g}  {row['dt']:<10.4g}  {cells}  {separated}")
+    print("-> " + ", ".join(str(path) for path in paths))
+    return 0
+
+
 def _window(arguments: argparse.Namespace) -> int:
     from jamrheo.analysis.collapse import CollapseError
     from jamrheo.analysis.strain_windows import write_windowed_table
@@ -430,6 +499,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _finite_size(arguments)
     if arguments.command == "window":
         return _window(arguments)
+    if arguments.command == "step-bias":
+        return _step_bias(arguments)
     if arguments.command == "reproduce":
         return _reproduce(arguments)
     raise AssertionError(f"unhandled command {arguments.command}")

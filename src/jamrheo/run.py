@@ -301,7 +301,9 @@ def _shear(config: RunConfig, system: ParticleSystem) -> ShearSimulation:
                            sort_every=config.sort_every)
 
 
-def _start(config: RunConfig) -> _Progress:
+def start_state(config: RunConfig) -> _Progress:
+    """The state a run of ``config`` starts its transient from: particles placed for its seed, their overlaps
+    relaxed (FIRE), the shear simulation at step 0 with the configured step."""
     system = _placed_system(config)
     relaxation = relax_overlaps(system, config.contact_model, config.time_step, config.skin_length)
     return _Progress(_shear(config, system), relaxation, config.production_steps,
@@ -451,7 +453,7 @@ def simulate_state_point(
     if checkpoint is not None and checkpoint.exists():
         state = load_checkpoint(checkpoint, config)
     else:
-        state = _start(config)
+        state = start_state(config)
     state.sitting_start = wall_start
     simulation = state.simulation
     simulation.threads = threads

@@ -1,0 +1,389 @@
+"""The time-step error of one state point measured on one trajectory: a sheared state branched at several steps.
+
+Two independent runs at two steps separate chaotically within a short strain, so the difference of their averages
+resolves a step error only down to their statistical errors (5–10% per point near φ_J at N = 500, from hours of
+runs). Branches of one state advanced with different steps stay on one trajectory until chaos separates them, and
+while they do, their difference is the step error itself, free of sampling noise: relative errors of 10⁻⁵ show
+within a strain of 0.01. The scheme's order is the check that it is the step error that is measured: overdamped
+Euler is first order, so the deviations from the finest branch grow as (dt − dt_finest); SLLOD's splitting is
+second order in a smooth force field (a contact opening or closing within a step lowers that).
+
+Every branch samples the same instants: the branch point is moved (at the configured step) to a whole number of
+sampling intervals of ``sample_every`` configured steps, and a branch at ``factor`` times the step samples every
+``sample_every / factor`` of its steps, which must be a whole number. The deviations are taken over the coherent
+stretch: the samples before the first branch's S or P_zz deviates from the finest branch's by more than
+``SEPARATED``. Beyond it the branches are independent samples of one flow. A step error that large from the first
+sample on reads as a separation at once, and the table says so (``separation_strain`` at the first sample).
+
+What this does not test: whether a step changes the statistics of events rarer than the branch span (large
+rearrangements); independent runs compared with ``jamrheo compare`` do, to their statistical errors.
+
+Resumable at the granularity of a branch: the branch point is saved as ``start.h5`` (a run checkpoint) and each
+finished branch as ``branch-<factor>.h5``, beside the inputs they belong to (``step_bias_inputs.json``). A second
+call with the same inputs reads them and runs only the factors it lacks; other inputs are refused. The transient
+before the branch point is not checkpointed: for a long one, run the point with ``jamrheo run`` and branch its
+checkpoint (``start_from``).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from tqdm import tqdm
+
+from jamrheo import io
+from jamrheo.config import RunConfig
+from jamrheo.engine import SimulationError
+from jamrheo.run import (
+    CheckpointError,
+    available_cores,
+    derived_series,
+    load_checkpoint,
+    save_checkpoint,
+    start_state,
+)
+
+#: relative deviation of S or P_zz from the finest branch at which a branch counts as separated from it; the step
+#: errors this resolves are 1e-5 to 1e-3, so 1% is chaos (or a step error that large, which the table then shows)
+SEPARATED = 0.01
+#: observables whose deviation marks a separation: the stresses; T (the velocity variance) responds to the step
+#: far more strongly and is reported, not used for it
+SEPARATING = ("shear_stress", "pressure_zz")
+#: the observables compared between branches (names as in summary.json and results.csv)
+COMPARED = ("shear_stress", "pressure_zz", "temperature")
+#: the series kept per branch
+KEPT = ("time", "strain", *COMPARED, "max_overlap")
+#: fewest samples per branch: the deviation's growth must be visible, not one number
+MIN_BRANCH_SAMPLES = 10
+#: compiled calls per branch or transient (the progress bar's resolution; the samples do not depend on it)
+CHUNKS = 50
+START_FILE = "start.h5"
+INPUTS_FILE = "step_bias_inputs.json"
+
+
+class StepBiasError(ValueError):
+    """Bad input to ``branch_time_steps``, or an output folder holding another check; the message starts with the
+    parameter's name."""
+
+
+@dataclass(frozen=True)
+class StepBranch:
+    """One branch: ``factor`` times the configured step, ``dt`` [time] as ``change_time_step`` set it (factor x
+    configured, to rounding), its ``steps``, ``engine_seconds`` [s] and series ``KEPT``: time [time] since the run
+    started, strain since the branch point, S = −P_yz and P_zz [force/d²; 2D: force/d], T as in ``derived_series``
+    (overdamped: the non-affine velocity variance per component [d²/time²]), the largest overlap [d]."""
+
+    factor: float
+    dt: float
+    steps: int
+    engine_seconds: float
+    series: dict[str, NDArray[np.float64]]
+
+
+@dataclass(frozen=True)
+class StepBias:
+    """The branches of one state of ``config``, finest first: branched at strain ``start_strain``, each run for
+    ``branch_strain`` and sampled every ``sample_every`` configured steps (the same instants in every branch)."""
+
+    config: RunConfig
+    start_strain: float
+    branch_strain: float
+    sample_every: int
+    branches: tuple[StepBranch, ...]
+
+    @property
+    def finest(self) -> StepBranch:
+        """The branch at the smallest factor, which the others are measured against."""
+        return self.branches[0]
+
+    @property
+    def strain(self) -> NDArray[np.float64]:
+        """Strain since the branch point of each sample (the same in every branch)."""
+        return self.finest.series["strain"]
+
+    def deviation(self, branch: StepBranch, observable: str) -> NDArray[np.float64]:
+        """(x_branch − x_finest) / |mean x_finest| at each sample: signed, dimensionless."""
+        finest = self.finest.series[observable]
+        return (branch.series[observable] - finest) / abs(float(np.mean(finest)))
+
+    def separation_index(self, branch: StepBranch) -> int | None:
+        """The first sample where S or P_zz of ``branch`` deviates from the finest by more than SEPARATED (None:
+        never within the span)."""
+        beyond = np.zeros(self.strain.size, dtype=bool)
+        for name in SEPARATING:
+            beyond |= np.abs(self.deviation(branch, name)) > SEPARATED
+        first = np.flatnonzero(beyond)
+        return int(first[0]) if first.size else None
+
+    @property
+    def coherent_samples(self) -> int:
+        """How many samples, from the branch point on, the deviations are taken over: those before the first
+        separation of any branch (all of them if none separates)."""
+        separations = [self.separation_index(branch) for branch in self.branches[1:]]
+        return min((index for index in separations if index is not None), default=self.strain.size)
+
+    @property
+    def coherent_strain(self) -> float:
+        """The strain the coherent stretch reaches (0: a branch separated at the first sample)."""
+        count = self.coherent_samples
+        return float(self.strain[count - 1]) if count else 0.0
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One row per branch: ``factor``, ``dt`` [time], ``steps``, ``engine_seconds`` [s], ``separation_strain``
+        (strain since the branch point of its separation; NaN: none within the span), each observable's mean over
+        the branch (units as in ``StepBranch``), and over the coherent stretch its signed mean relative deviation
+        from the finest branch (``<observable>_bias``) and the RMS of it (``<observable>_deviation``); NaN where
+        the stretch is empty. For a first-order scheme the error of a branch against dt -> 0 is its bias times
+        factor / (factor − finest factor)."""
+        coherent = self.coherent_samples
+        rows = []
+        for branch in self.branches:
+            separation = self.separation_index(branch)
+            row: dict[str, Any] = {
+                "factor": branch.factor, "dt": branch.dt, "steps": branch.steps,
+                "engine_seconds": round(branch.engine_seconds, 2),
+                "separation_strain": math.nan if separation is None else float(self.strain[separation]),
+            }
+            for name in COMPARED:
+                row[name] = float(np.mean(branch.series[name]))
+                deviation = self.deviation(branch, name)[:coherent]
+                row[f"{name}_bias"] = float(np.mean(deviation)) if coherent else math.nan
+                row[f"{name}_deviation"] = float(np.sqrt(np.mean(deviation**2))) if coherent else math.nan
+            rows.append(row)
+        return rows
+
+
+def _checked_factors(factors: Sequence[float], sample_every: int) -> list[float]:
+    values = [float(factor) for factor in factors]
+    if len(values) < 2:
+        raise StepBiasError(f"factors: give at least two step factors to compare (got {values})")
+    if any(not (math.isfinite(factor) and factor > 0.0) for factor in values):
+        raise StepBiasError(f"factors: each must be a number > 0 (got {values})")
+    if len({f"{factor:.6g}" for factor in values}) < len(values):
+        raise StepBiasError(f"factors: must differ in their first 6 digits (got {values})")
+    for factor in values:
+        every = sample_every / factor
+        if abs(every - round(every)) > 1e-9 * every or round(every) < 1:
+            raise StepBiasError(
+                f"factors: {factor:g} does not divide the sampling interval of {sample_every} configured steps "
+                f"into whole steps; use factors f with {sample_every} / f a whole number, or another "
+                "sample_every"
+            )
+    return sorted(values)
+
+
+def _branch_file(out: Path, factor: float) -> Path:
+    return out / f"branch-{factor:.6g}.h5"
+
+
+def _save_branch(path: Path, branch: StepBranch, start_step: int, threads: int) -> None:
+    import h5py
+
+    with io.atomic_path(path) as temporary, h5py.File(temporary, "w") as handle:
+        for name, values in branch.series.items():
+            handle.create_dataset(name, data=values)
+        handle.attrs.update({"factor": branch.factor, "dt": branch.dt, "steps": branch.steps,
+                             "engine_seconds": branch.engine_seconds, "start_step": start_step,
+                             "threads": threads})
+
+
+def _load_branch(path: Path, start_step: int) -> StepBranch:
+    import h5py
+
+    with h5py.File(path, "r") as handle:
+        if int(handle.attrs["start_step"]) != start_step:
+            raise StepBiasError(f"out: {path} was branched at step {int(handle.attrs['start_step'])}, "
+                                f"{START_FILE} beside it is at step {start_step}; empty the folder")
+        return StepBranch(float(handle.attrs["factor"]), float(handle.attrs["dt"]), int(handle.attrs["steps"]),
+                          float(handle.attrs["engine_seconds"]), {name: handle[name][()] for name in KEPT})
+
+
+def _refuse_blow_up(samples: NDArray[np.float64], config: RunConfig, where: str) -> None:
+    """Stop as a run would (``SimulationError``) at a non-finite sample or an overlap above ``config.max_overlap``."""
+    from jamrheo.engine import SAMPLE_COLUMNS
+
+    if not samples.size:
+        return
+    worst = float(samples[:, SAMPLE_COLUMNS.index("max_overlap")].max())
+    if not (np.all(np.isfinite(samples)) and worst <= config.max_overlap):
+        raise SimulationError(f"overlap {worst:.3g} d (or a non-finite number) beyond the safe limit "
+                              f"{config.max_overlap} d {where}")
+
+
+def _advance_branch(start: Any, config: RunConfig, factor: float, samples: int, sample_every: int,
+                    bar: tqdm) -> StepBranch:
+    """A copy of ``start`` (a ShearSimulation at a whole number of sampling intervals) run at ``factor`` times the
+    configured step for ``samples`` sampling intervals."""
+    branch = copy.deepcopy(start)
+    start_time = branch.dt * branch.step
+    dt = branch.change_time_step(factor * config.time_step)
+    every = round(sample_every / factor)
+    steps = samples * every
+    chunks, engine_seconds, done = [], 0.0, 0
+    for stop in (np.linspace(0, samples, CHUNKS + 1).round().astype(int)[1:] * every):
+        if stop == done:
+            continue
+        tic = time.perf_counter()
+        chunk = branch.advance(int(stop) - done, every)
+        engine_seconds += time.perf_counter() - tic
+        _refuse_blow_up(chunk, config, f"in the branch at {factor:g} x the step: drop that factor")
+        chunks.append(chunk)
+        bar.update((int(stop) - done) * factor)
+        done = int(stop)
+    table = np.concatenate(chunks)
+    series = derived_series(table, config.n, branch.system.volume, config.rate, config.dim)
+    series["time"] = table[:, 0] * dt
+    series["strain"] = (series["time"] - start_time) * config.rate
+    return StepBranch(factor, dt, steps, engine_seconds, {name: np.asarray(series[name], float) for name in KEPT})
+
+
+def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int, threads: int, progress: bool) -> Any:
+    """The run state to branch: ``start_from``'s, or that at the end of ``config``'s transient; moved on at the
+    configured step to the next whole number of sampling intervals, so that every branch samples the same
+    instants."""
+    if start_from is not None:
+        if not start_from.is_file():
+            raise StepBiasError(f"start_from: {start_from} is not a file")
+        try:
+            state = load_checkpoint(start_from, config)
+        except CheckpointError as error:
+            raise StepBiasError(f"start_from: not a checkpoint of this state point ({error})") from None
+        state.simulation.threads = threads
+        stop = -(-state.simulation.step // sample_every) * sample_every
+    else:
+        state = start_state(config)
+        state.simulation.threads = threads
+        stop = -(-config.transient_steps // sample_every) * sample_every
+    simulation = state.simulation
+    if not math.isclose(simulation.dt, config.time_step, rel_tol=1e-9):
+        raise StepBiasError(f"start_from: its run is at step {simulation.dt:.6g}, not the configured "
+                            f"{config.time_step:.6g} (an overlap-rule production)")
+    first = simulation.step
+    with tqdm(total=stop - first, unit="step", disable=not progress, desc="to the branch point") as bar:
+        for chunk_stop in np.linspace(first, stop, CHUNKS + 1).round().astype(int)[1:]:
+            done = simulation.step
+            if chunk_stop > done:
+                _refuse_blow_up(simulation.advance(int(chunk_stop) - done, sample_every), config,
+                                "before the branch point")
+                bar.update(int(chunk_stop) - done)
+    return state
+
+
+def branch_time_steps(
+    config: RunConfig, factors: Sequence[float], branch_strain: float, out: Path, sample_every: int | None = None,
+    start_from: Path | None = None, progress: bool = True,
+) -> StepBias:
+    """Branch one sheared state of ``config`` into runs at ``factors`` times its configured step.
+
+    The branch point: the state of ``start_from`` (a checkpoint of a run of ``config``, wherever that run is),
+    else the end of ``config``'s transient, run here at the configured step; either moved on to the next whole
+    number of sampling intervals. Each branch runs ``branch_strain`` (rounded to whole sampling intervals, at
+    least MIN_BRANCH_SAMPLES) and samples every ``sample_every`` configured steps (default
+    ``config.sampling_interval``). Files under ``out``: see the module docstring.
+
+    Raises ``StepBiasError`` for bad input or an ``out`` of another check (nothing written), ``SimulationError``
+    when the transient or a branch blows up.
+    """
+    if not (math.isfinite(branch_strain) and branch_strain > 0.0):
+        raise StepBiasError(f"branch_strain: must be a strain > 0 (got {branch_strain})")
+    if config.dt_rule != "reference":
+        raise StepBiasError("dt_rule: the branches set their own steps; give dt_rule 'reference'")
+    if start_from is None and config.transient <= 0.0:
+        raise StepBiasError("transient: the branch point is the end of the transient and must be a sheared state; "
+                            "give transient > 0 or start_from")
+    if sample_every is not None and (not isinstance(sample_every, int | np.integer) or sample_every < 1):
+        raise StepBiasError(f"sample_every: must be a whole number >= 1 of configured steps (got {sample_every})")
+    every = config.sampling_interval if sample_every is None else int(sample_every)
+    ordered = _checked_factors(factors, every)
+    samples = round(branch_strain / (config.rate * config.time_step * every))
+    if samples < MIN_BRANCH_SAMPLES:
+        raise StepBiasError(f"branch_strain: gives {samples} samples per branch at {every} configured steps "
+                            f"between samples; at least {MIN_BRANCH_SAMPLES} needed: lengthen it or sample more "
+                            "often (sample_every)")
+    # through JSON, so that it compares equal to the copy read back (tuples become lists)
+    inputs = json.loads(json.dumps({
+        "config": config.identity(), "branch_strain": branch_strain, "sample_every": every,
+        "start_from": None if start_from is None else str(start_from.resolve()),
+    }))
+    inputs_path, start_path = out / INPUTS_FILE, out / START_FILE
+    if inputs_path.exists():
+        if json.loads(inputs_path.read_text()) != inputs:
+            raise StepBiasError(f"out: {out} holds a step-bias check of other inputs (its {INPUTS_FILE}); choose "
+                                "another folder or empty it")
+    elif start_path.exists() or any(out.glob("branch-*.h5")):
+        raise StepBiasError(f"out: {out} holds step-bias files of no recorded inputs; choose another folder")
+    # as a run of config would: one thread below 2000 particles (bit for bit deterministic), else all cores
+    threads = config.threads_on(available_cores())
+    if start_path.exists():
+        state = load_checkpoint(start_path, config)
+        state.simulation.threads = threads
+    else:
+        state = _branch_point(config, start_from, every, threads, progress)
+        io.write_json(inputs_path, inputs)
+        save_checkpoint(start_path, config, state)
+    start = state.simulation
+    total = round(len(ordered) * samples * every)
+    branches = []
+    with tqdm(total=total, unit="step", disable=not progress, desc="branches (configured steps)") as bar:
+        for factor in ordered:
+            path = _branch_file(out, factor)
+            if path.exists():
+                branch = _load_branch(path, start.step)
+                bar.update(samples * every)
+            else:
+                branch = _advance_branch(start, config, factor, samples, every, bar)
+                _save_branch(path, branch, start.step, threads)
+            branches.append(branch)
+    reference = branches[0].series["time"]
+    for branch in branches[1:]:  # the instants are the same by construction: a failure here is a bug
+        if branch.series["time"].shape != reference.shape or not np.allclose(branch.series["time"], reference,
+                                                                               rtol=1e-9, atol=0.0):
+            raise AssertionError(f"the branch at {branch.factor:g} x the step sampled other instants")
+    return StepBias(config, start.strain, branch_strain, every, tuple(branches))
+
+
+def write_step_bias(result: StepBias, out: Path) -> tuple[Path, Path, Path]:
+    """``step_bias.csv`` (``StepBias.rows``), ``step_bias.json`` (those rows with the configuration, branch point
+    and coherent stretch) and ``step_bias.png`` (|deviation of S| from the finest branch against strain), each
+    written atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = result.rows()
+    csv_path, json_path, figure_path = out / "step_bias.csv", out / "step_bias.json", out / "step_bias.png"
+    with io.atomic_path(csv_path) as temporary, open(temporary, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    io.write_json(json_path, io.json_safe({
+        "config": result.config.identity(), "start_strain": result.start_strain,
+        "branch_strain": result.branch_strain, "sample_every": result.sample_every,
+        "coherent_strain": result.coherent_strain, "separated": SEPARATED, "branches": rows,
+    }))
+    figure, axes = plt.subplots(figsize=(5.5, 4.0))
+    for branch in result.branches[1:]:
+        deviation = np.abs(result.deviation(branch, "shear_stress"))
+        axes.semilogy(result.strain, np.maximum(deviation, 1e-12), label=f"{branch.factor:g} dt")
+    axes.axhline(SEPARATED, color="grey", linestyle=":", label="separated")
+    axes.axvline(result.coherent_strain, color="grey", linestyle="--", linewidth=0.8, label="coherent stretch")
+    axes.set_xlabel("strain since the branch point")
+    axes.set_ylabel(f"|S − S({result.finest.factor:g} dt)| / ⟨S⟩")
+    axes.legend(fontsize="small")
+    figure.tight_layout()
+    with io.atomic_path(figure_path) as temporary:
+        figure.savefig(temporary, format="png", dpi=120)
+    plt.close(figure)
+    return csv_path, json_path, figure_path
+

@@ -1,0 +1,161 @@
+"""The step error measured on branches of one state (``jamrheo.step_bias``): first order for overdamped Euler,
+the branch point is the run's own state, resumable, and bad input refused in one line."""
+
+import json
+
+import numpy as np
+import pytest
+
+from jamrheo import RunConfig, simulate_state_point
+from jamrheo import step_bias as step_bias_module
+from jamrheo.cli import main
+from jamrheo.step_bias import StepBiasError, branch_time_steps, write_step_bias
+
+# a dense overdamped linear packing, every particle in contact: N = 100, 10,010 transient steps at the default
+# dt = 5e-4 (not a whole number of sampling intervals: the branch point moves on to 10,040), branches of 400
+# configured steps sampled every 40
+DENSE = {"dynamics": "overdamped", "model": "linear", "n": 100, "phi": 0.70, "rate": 1e-2, "transient": 0.05005,
+         "strain": 0.2, "seed": 3}
+SPAN, EVERY = 0.002, 40
+
+
+@pytest.fixture(scope="module")
+def branches(tmp_path_factory):
+    out = tmp_path_factory.mktemp("step-bias")
+    config = RunConfig(**DENSE)
+    return config, out, branch_time_steps(config, [0.25, 0.5, 1.0, 2.0], SPAN, out, EVERY, progress=False)
+
+
+def test_the_deviations_from_the_finest_branch_are_first_order_in_the_step(branches):
+    """Euler's error at a fixed time is C dt + O(dt^2), so a branch at f dt deviates from the finest (f0 dt) by
+    C (f - f0) dt: RMS deviations in the ratio (f - f0) / (f' - f0). The O(dt) relative correction is of the order
+    of dt / (drag / k_eff) / 2 = 1/40 at this step, so 15% bounds it with room."""
+    _, _, result = branches
+    rows = {row["factor"]: row for row in result.rows()}
+    assert result.coherent_samples == result.strain.size  # no branch separates within the span
+    for name in ("shear_stress", "pressure_zz"):
+        unit = rows[1.0][f"{name}_deviation"]
+        assert unit > 1e-10  # far above the rounding of the positions
+        np.testing.assert_allclose(rows[2.0][f"{name}_bias"] / rows[1.0][f"{name}_bias"], 7.0 / 3.0, rtol=0.15)
+        np.testing.assert_allclose(rows[2.0][f"{name}_deviation"] / unit, (2.0 - 0.25) / (1.0 - 0.25), rtol=0.15)
+        np.testing.assert_allclose(rows[0.5][f"{name}_deviation"] / unit, (0.5 - 0.25) / (1.0 - 0.25), rtol=0.15)
+
+
+def test_every_branch_samples_the_same_instants_from_the_branch_point(branches):
+    """The branch point is moved on to a whole number of sampling intervals (10,040 steps), so that a branch at
+    f dt, sampling every 40 / f of its steps, samples at the same times as every other."""
+    config, _, result = branches
+    assert result.start_strain == pytest.approx(10_040 * config.time_step * DENSE["rate"], rel=1e-12)
+    interval = EVERY * config.time_step
+    expected = 10_040 * config.time_step + interval * np.arange(1, SPAN / (DENSE["rate"] * interval) + 0.5)
+    for branch in result.branches:
+        np.testing.assert_allclose(branch.series["time"], expected, rtol=1e-12)
+        assert branch.steps == round(SPAN / (DENSE["rate"] * branch.dt))
+
+
+def test_the_unit_branch_continues_the_run_of_the_same_point(branches):
+    """The branch point is the end of the point's own transient: at factor 1 the branch is the run's production
+    (to the rounding of the renumbered step, dt' = strain / (rate steps))."""
+    config, _, result = branches
+    run = simulate_state_point(config.model_copy(update={"sample_every": EVERY}), progress=False)
+    unit = next(branch for branch in result.branches if branch.factor == 1.0)
+    after = run.timeseries["strain"] > result.start_strain * (1 + 1e-9)
+    count = unit.series["shear_stress"].size
+    np.testing.assert_allclose(run.timeseries["time"][after][:count], unit.series["time"], rtol=1e-12)
+    np.testing.assert_allclose(unit.series["shear_stress"], run.timeseries["shear_stress"][after][:count],
+                               rtol=1e-9)
+
+
+def test_a_rerun_reads_the_finished_branches_and_runs_only_new_factors(branches, monkeypatch):
+    config, out, result = branches
+    advanced = []
+    original = step_bias_module._advance_branch
+
+    def counting(simulation, config, factor, *rest):
+        advanced.append(factor)
+        return original(simulation, config, factor, *rest)
+
+    monkeypatch.setattr(step_bias_module, "_advance_branch", counting)
+    again = branch_time_steps(config, [0.25, 0.5, 1.0, 1.25, 2.0], SPAN, out, EVERY, progress=False)
+    assert advanced == [1.25]
+    assert [row for row in again.rows() if row["factor"] != 1.25] == result.rows()
+
+
+def test_the_files_hold_the_table_and_the_figure(branches, tmp_path):
+    _, _, result = branches
+    csv_path, json_path, figure_path = write_step_bias(result, tmp_path)
+    written = json.loads(json_path.read_text())
+    assert [row["factor"] for row in written["branches"]] == [0.25, 0.5, 1.0, 2.0]
+    assert written["coherent_strain"] == pytest.approx(SPAN)
+    assert csv_path.read_text().splitlines()[0].startswith("factor,dt,steps")
+    assert figure_path.stat().st_size > 1000
+
+
+@pytest.mark.parametrize(("factors", "span", "message"), [
+    ([1.0], SPAN, "factors: give at least two"),
+    ([1.0, -0.5], SPAN, "factors: each must be a number > 0"),
+    ([1.0, 0.3], SPAN, "factors: 0.3 does not divide"),
+    ([1.0, 1.0000000001], SPAN, "factors: must differ"),
+    ([1.0, 0.5], 0.0, "branch_strain: must be a strain > 0"),
+    ([1.0, 0.5], 0.001, "branch_strain: gives 5 samples per branch"),
+])
+def test_bad_input_is_refused_before_anything_is_written(factors, span, message, tmp_path):
+    with pytest.raises(StepBiasError, match=message):
+        branch_time_steps(RunConfig(**DENSE), factors, span, tmp_path / "out", EVERY, progress=False)
+    assert not (tmp_path / "out").exists()
+
+
+def test_other_inputs_and_runs_that_cannot_be_branched_are_refused(branches, tmp_path):
+    config, out, _ = branches
+    with pytest.raises(StepBiasError, match=r"out: .* holds a step-bias check of other inputs"):
+        branch_time_steps(config.model_copy(update={"seed": 4}), [0.5, 1.0], SPAN, out, EVERY, progress=False)
+    with pytest.raises(StepBiasError, match=r"out: .* holds a step-bias check of other inputs"):
+        branch_time_steps(config, [0.5, 1.0], 2 * SPAN, out, EVERY, progress=False)
+    with pytest.raises(StepBiasError, match="dt_rule: the branches set their own steps"):
+        branch_time_steps(config.model_copy(update={"dt_rule": "overlap"}), [0.5, 1.0], SPAN, tmp_path, EVERY,
+                          progress=False)
+    with pytest.raises(StepBiasError, match="transient: the branch point is the end of the transient"):
+        branch_time_steps(config.model_copy(update={"transient": 0.0}), [0.5, 1.0], SPAN, tmp_path, EVERY,
+                          progress=False)
+    with pytest.raises(StepBiasError, match=r"start_from: .* is not a file"):
+        branch_time_steps(config, [0.5, 1.0], SPAN, tmp_path / "a", EVERY, start_from=tmp_path / "none.h5",
+                          progress=False)
+    stray = tmp_path / "stray"
+    stray.mkdir()
+    (stray / "branch-1.h5").write_bytes(b"")
+    with pytest.raises(StepBiasError, match=r"out: .* holds step-bias files of no recorded inputs"):
+        branch_time_steps(config, [0.5, 1.0], SPAN, stray, EVERY, progress=False)
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["stray"]
+
+
+def test_a_run_checkpoint_is_branched_where_that_run_is(tmp_path):
+    """``start_from``: the checkpoint a run of the same point left mid-transient (here one written by hand at step
+    5,000) is moved on to the next whole sampling interval and branched there."""
+    from jamrheo.run import save_checkpoint, start_state
+
+    config = RunConfig(**DENSE)
+    state = start_state(config)
+    state.simulation.advance(5_000)
+    save_checkpoint(tmp_path / "checkpoint.h5", config, state)
+    result = branch_time_steps(config, [0.5, 1.0], SPAN, tmp_path / "out", EVERY,
+                               start_from=tmp_path / "checkpoint.h5", progress=False)
+    assert result.start_strain == pytest.approx(5_000 * config.time_step * DENSE["rate"], rel=1e-12)
+    with pytest.raises(StepBiasError, match="start_from: not a checkpoint of this state point"):
+        branch_time_steps(config.model_copy(update={"seed": 9}), [0.5, 1.0], SPAN, tmp_path / "other", EVERY,
+                          start_from=tmp_path / "checkpoint.h5", progress=False)
+
+
+def test_the_command_prints_the_table_and_refuses_bad_factors_in_one_line(tmp_path, capsys):
+    arguments = ["step-bias", "--dynamics", "overdamped", "--model", "linear", "--n", "100", "--phi", "0.7",
+                 "--rate", "1e-2", "--transient", "0.01", "--strain", "0.2", "--sample-every", "40",
+                 "--branch-strain", "0.002", "--quiet", "--out", str(tmp_path / "cli")]
+    assert main([*arguments, "--factors", "0.5,1"]) == 0
+    printed = capsys.readouterr().out
+    assert "branched at strain 0.01" in printed and "step_bias.csv" in printed
+    assert main([*arguments, "--factors", "half,1"]) == 2
+    assert capsys.readouterr().err.strip().count("\n") == 0
+    assert main([*arguments, "--factors", "0.3,1"]) == 2
+    message = capsys.readouterr().err
+    assert message.startswith("jamrheo: error: --factors: 0.3 does not divide") and "--branch-sample-every" in message
+    assert main([*arguments, "--factors", "0.5,1", "--branch-strain", "0.0004"]) == 2
+    assert capsys.readouterr().err.startswith("jamrheo: error: --branch-strain: gives 2 samples")

@@ -54,8 +54,10 @@ def read_table(path: Path) -> list[dict[str, Any]]:
     file) is refused with its path and line, never read in part.
     """
     if not path.exists():
-        raise CollapseError(f"{path}: no such results table (run `jamrheo sweep` first)")
-    remedy = "rewrite it from the finished points with `jamrheo sweep CAMPAIGN.toml` (nothing is rerun)"
+        raise CollapseError(f"{path}: no such results table (run `jamrheo sweep` first; for a campaign still "
+                            "running, `jamrheo status CAMPAIGN.toml --tables` writes it from the points done)")
+    # status --tables, not sweep: it also works while a sweep of the campaign is running (and holds its lock)
+    remedy = "rewrite it from the finished points with `jamrheo status CAMPAIGN.toml --tables` (nothing is rerun)"
     if path.suffix == ".parquet":
         import pyarrow as pa
         import pyarrow.parquet as pq

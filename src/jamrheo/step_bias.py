@@ -191,7 +191,7 @@ def _save_branch(path: Path, branch: StepBranch, start_step: int, threads: int) 
 
     with io.atomic_path(path) as temporary, h5py.File(temporary, "w") as handle:
         for name, values in branch.series.items():
-            handle.create_dataset(name, data=values)
+            handle.create_dataset(name, data=values, compression="gzip", shuffle=True)
         handle.attrs.update({"factor": branch.factor, "dt": branch.dt, "steps": branch.steps,
                              "engine_seconds": branch.engine_seconds, "start_step": start_step,
                              "threads": threads})

@@ -238,7 +238,7 @@ def _advance_branch(start: Any, config: RunConfig, factor: float, samples: int, 
         engine_seconds += time.perf_counter() - tic
         _refuse_blow_up(chunk, config, f"in the branch at {factor:g} x the step: drop that factor")
         chunks.append(chunk)
-        bar.update((int(stop) - done) * factor)
+        bar.update(int(stop) - done)
         done = int(stop)
     table = np.concatenate(chunks)
     series = derived_series(table, config.n, branch.system.volume, config.rate, config.dim)
@@ -332,14 +332,15 @@ def branch_time_steps(
         io.write_json(inputs_path, inputs)
         save_checkpoint(start_path, config, state)
     start = state.simulation
-    total = round(len(ordered) * samples * every)
+    # counted in each branch's own steps, whose speed is the same at every factor (so the ETA is right); finished
+    # branches are not counted
+    total = sum(samples * round(every / factor) for factor in ordered if not _branch_file(out, factor).exists())
     branches = []
-    with tqdm(total=total, unit="step", disable=not progress, desc="branches (configured steps)") as bar:
+    with tqdm(total=total, unit="step", disable=not progress, desc="branches") as bar:
         for factor in ordered:
             path = _branch_file(out, factor)
             if path.exists():
                 branch = _load_branch(path, start.step)
-                bar.update(samples * every)
             else:
                 branch = _advance_branch(start, config, factor, samples, every, bar)
                 _save_branch(path, branch, start.step, threads)

@@ -2,6 +2,7 @@
 the branch point is the run's own state, resumable, and bad input refused in one line."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -28,17 +29,59 @@ def branches(tmp_path_factory):
 
 def test_the_deviations_from_the_finest_branch_are_first_order_in_the_step(branches):
     """Euler's error at a fixed time is C dt + O(dt^2), so a branch at f dt deviates from the finest (f0 dt) by
-    C (f - f0) dt: RMS deviations in the ratio (f - f0) / (f' - f0). The O(dt) relative correction is of the order
-    of dt / (drag / k_eff) / 2 = 1/40 at this step, so 15% bounds it with room."""
+    C (f - f0) dt: early deviations in the ratio (f - f0) / (f' - f0). The O(dt) relative correction is of the
+    order of dt / (drag / k_eff) / 2 = 1/40 at this step, so 15% bounds it with room."""
     _, _, result = branches
     rows = {row["factor"]: row for row in result.rows()}
     assert result.coherent_samples == result.strain.size  # no branch separates within the span
+    assert result.early_samples == 1  # 5% of 10 samples, rounded, at least one
     for name in ("shear_stress", "pressure_zz"):
-        unit = rows[1.0][f"{name}_deviation"]
-        assert unit > 1e-10  # far above the rounding of the positions
-        np.testing.assert_allclose(rows[2.0][f"{name}_bias"] / rows[1.0][f"{name}_bias"], 7.0 / 3.0, rtol=0.15)
-        np.testing.assert_allclose(rows[2.0][f"{name}_deviation"] / unit, (2.0 - 0.25) / (1.0 - 0.25), rtol=0.15)
-        np.testing.assert_allclose(rows[0.5][f"{name}_deviation"] / unit, (0.5 - 0.25) / (1.0 - 0.25), rtol=0.15)
+        for column in (f"{name}_early", f"{name}_max"):
+            unit = rows[1.0][column]
+            assert unit > 1e-10  # far above the rounding of the positions
+            np.testing.assert_allclose(rows[2.0][column] / unit, (2.0 - 0.25) / (1.0 - 0.25), rtol=0.15)
+            np.testing.assert_allclose(rows[0.5][column] / unit, (0.5 - 0.25) / (1.0 - 0.25), rtol=0.15)
+
+
+def _synthetic(deviations: dict[float, list[float]]):
+    """A StepBias whose branches' S and P_zz deviate from the finest (S = P_zz = T = 1) by the given relative
+    amounts at samples 1..n (strain 0.001 apart)."""
+    from jamrheo.step_bias import StepBias, StepBranch
+
+    n = len(next(iter(deviations.values())))
+    strain = 0.001 * np.arange(1, n + 1)
+
+    def branch(factor, deviation):
+        values = 1.0 + np.asarray(deviation, float)
+        return StepBranch(factor, factor, n, 0.0, {"time": strain, "strain": strain, "shear_stress": values,
+                                                    "pressure_zz": values, "temperature": values,
+                                                    "max_overlap": np.zeros(n)})
+
+    return StepBias(RunConfig(**DENSE), 0.0, 0.001 * n, 1,
+                    (branch(0.5, np.zeros(n)), *(branch(f, d) for f, d in deviations.items())))
+
+
+def test_the_coherent_stretch_ends_at_the_first_separation_of_any_branch():
+    """Branch 1 separates at its 25th sample (|dev| > 1%), branch 2 at its 21st: the coherent stretch is the first
+    20 samples, its early part the first 1 (5% of 20); branch 1's max there is its 20th deviation."""
+    ramp = list(np.linspace(0.0, 0.009, 24))
+    result = _synthetic({1.0: ramp + [0.5] * 16, 2.0: ramp[:20] + [0.03] * 20})
+    rows = {row["factor"]: row for row in result.rows()}
+    assert result.coherent_samples == 20 and result.early_samples == 1
+    assert result.coherent_strain == pytest.approx(0.020)
+    assert rows[1.0]["separation_strain"] == pytest.approx(0.025)
+    assert rows[2.0]["separation_strain"] == pytest.approx(0.021)
+    assert math.isnan(rows[0.5]["separation_strain"])
+    assert rows[1.0]["shear_stress_max"] == pytest.approx(ramp[19])
+    assert rows[1.0]["shear_stress_early"] == pytest.approx(0.0, abs=1e-15)
+
+
+def test_a_separation_at_the_first_sample_leaves_no_stretch_and_says_so():
+    result = _synthetic({1.0: [0.05] * 10})
+    row = result.rows()[1]
+    assert result.coherent_samples == 0 and result.coherent_strain == 0.0
+    assert row["separation_strain"] == pytest.approx(0.001)
+    assert math.isnan(row["shear_stress_early"]) and math.isnan(row["shear_stress_max"])
 
 
 def test_every_branch_samples_the_same_instants_from_the_branch_point(branches):
@@ -149,7 +192,7 @@ def test_the_command_prints_the_table_and_refuses_bad_factors_in_one_line(tmp_pa
     arguments = ["step-bias", "--dynamics", "overdamped", "--model", "linear", "--n", "100", "--phi", "0.7",
                  "--rate", "1e-2", "--transient", "0.01", "--strain", "0.2", "--sample-every", "40",
                  "--branch-strain", "0.002", "--quiet", "--out", str(tmp_path / "cli")]
-    assert main([*arguments, "--factors", "0.5,1"]) == 0
+    assert main([*arguments, "--factors", "1/2,1"]) == 0
     printed = capsys.readouterr().out
     assert "branched at strain 0.01" in printed and "step_bias.csv" in printed
     assert main([*arguments, "--factors", "half,1"]) == 2

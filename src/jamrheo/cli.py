@@ -73,7 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
     for flag, destination, kind, help_text in _RUN_OPTIONS:
         step_bias.add_argument(flag, dest=destination, type=kind, default=None, help=help_text)
     step_bias.add_argument("--factors", default="0.25,0.5,1,2",
-                           help="the branches' steps as multiples of --dt, comma-separated (default 0.25,0.5,1,2)")
+                           help="the branches' steps as multiples of --dt, comma-separated numbers or fractions "
+                                "such as 2/3 (default 0.25,0.5,1,2)")
     step_bias.add_argument("--branch-strain", type=float, default=0.01,
                            help="strain each branch runs from the branch point (default 0.01)")
     step_bias.add_argument("--branch-sample-every", type=int, default=None,
@@ -389,15 +390,19 @@ _STEP_BIAS_FLAGS = {"factors": "--factors", "branch_strain": "--branch-strain", 
 
 
 def _step_bias(arguments: argparse.Namespace) -> int:
+    from fractions import Fraction
+
+    from jamrheo.run import CheckpointError
     from jamrheo.step_bias import COMPARED, StepBiasError, branch_time_steps, write_step_bias
 
     config = _run_config(arguments)
     if config is None:
         return 2
     try:
-        factors = [float(text) for text in arguments.factors.split(",")]
-    except ValueError:
-        print(f"jamrheo: error: --factors: comma-separated numbers > 0 (got {arguments.factors!r})", file=sys.stderr)
+        factors = [float(Fraction(text.strip())) for text in arguments.factors.split(",")]
+    except (ValueError, ZeroDivisionError):
+        print(f"jamrheo: error: --factors: comma-separated numbers or fractions > 0 (got {arguments.factors!r})",
+              file=sys.stderr)
         return 2
     try:
         result = branch_time_steps(config, factors, arguments.branch_strain, arguments.out,
@@ -408,15 +413,20 @@ def _step_bias(arguments: argparse.Namespace) -> int:
         message = f"{_STEP_BIAS_FLAGS.get(parameter, parameter)}:{rest}"
         print(f"jamrheo: error: {message}", file=sys.stderr)
         return 2
+    except (CheckpointError, OSError, KeyError) as error:  # a damaged start.h5 or branch file in --out
+        print(f"jamrheo: error: --out: a file of the check there is unreadable ({type(error).__name__}: {error}); "
+              "empty the folder to start again", file=sys.stderr)
+        return 2
     except SimulationError as error:
         print(f"jamrheo: run failed: {error}", file=sys.stderr)
         return 1
     paths = write_step_bias(result, arguments.out)
-    print(f"branched at strain {result.start_strain:.4g}; coherent stretch {result.coherent_strain:.3g} strain; "
-          f"mean relative deviation (bias) and RMS from {result.finest.factor:g} dt over it:")
-    print("  factor  dt          " + "  ".join(f"{name + ' bias, rms':>36}" for name in COMPARED) + "  separated at")
+    print(f"branched at strain {result.start_strain:.4g}; coherent stretch (S, P_zz within 1% of the finest) to "
+          f"strain {result.coherent_strain:.3g}. Relative deviation from {result.finest.factor:g} dt: RMS over the "
+          f"first {result.early_samples} samples (early), largest over the coherent stretch (max):")
+    print("  factor  dt          " + "  ".join(f"{name + ' early, max':>34}" for name in COMPARED) + "  separated at")
     for row in result.rows():
-        cells = "  ".join(f"{row[name]:>11.5g} {row[name + '_bias']:>+11.2e} {row[name + '_deviation']:>10.2e}"
+        cells = "  ".join(f"{row[name]:>11.5g} {row[name + '_early']:>10.2e} {row[name + '_max']:>10.2e}"
                           for name in COMPARED)
         separated = "-" if math.isnan(row["separation_strain"]) else f"{row['separation_strain']:.3g}"
         print(f"  {row['factor']:<6g}  {row['dt']:<10.4g}  {cells}  {separated}")

@@ -2,21 +2,27 @@
 
 Two independent runs at two steps separate chaotically within a short strain, so the difference of their averages
 resolves a step error only down to their statistical errors (5–10% per point near φ_J at N = 500, from hours of
-runs). Branches of one state advanced with different steps stay on one trajectory until chaos separates them, and
-while they do, their difference is the step error itself, free of sampling noise: relative errors of 10⁻⁵ show
-within a strain of 0.01. The scheme's order is the check that it is the step error that is measured: overdamped
-Euler is first order, so the deviations from the finest branch grow as (dt − dt_finest); SLLOD's splitting is
-second order in a smooth force field (a contact opening or closing within a step lowers that).
+runs). Branches of one state advanced with different steps start on one trajectory. The step seeds a difference
+between them, proportional to dt for a first-order scheme (overdamped Euler; SLLOD's splitting is second order in a
+smooth force field, and a contact opening or closing within a step lowers that), which chaos then amplifies until
+the branches separate. What this measures, per branch against the finest:
+
+- the *early deviation*: the RMS relative deviation over the first EARLY_FRACTION of the coherent stretch, the
+  step's error on the trajectory before chaos has amplified it much;
+- the *separation strain*, and the largest deviation of each observable before it. The branches stay within
+  SEPARATED of each other in S and P_zz up to there, so a step that shifted the mean of S or P_zz by much more than
+  that would have shown within about one correlation strain, the time the stresses take to relax to their mean.
+  That is a bound, not a measurement, of the step's effect on the means.
 
 Every branch samples the same instants: the branch point is moved (at the configured step) to a whole number of
 sampling intervals of ``sample_every`` configured steps, and a branch at ``factor`` times the step samples every
-``sample_every / factor`` of its steps, which must be a whole number. The deviations are taken over the coherent
-stretch: the samples before the first branch's S or P_zz deviates from the finest branch's by more than
-``SEPARATED``. Beyond it the branches are independent samples of one flow. A step error that large from the first
-sample on reads as a separation at once, and the table says so (``separation_strain`` at the first sample).
+``sample_every / factor`` of its steps, which must be a whole number. The coherent stretch is the samples before
+the first branch's S or P_zz deviates from the finest branch's by more than ``SEPARATED``; beyond it the branches
+are independent samples of one flow.
 
-What this does not test: whether a step changes the statistics of events rarer than the branch span (large
-rearrangements); independent runs compared with ``jamrheo compare`` do, to their statistical errors.
+What this does not measure: the shift of a long-time mean by the step (the invariant measure's response), and the
+statistics of events rarer than the branch span (large rearrangements). Independent runs compared with ``jamrheo
+compare`` test those, to their statistical errors.
 
 Resumable at the granularity of a branch: the branch point is saved as ``start.h5`` (a run checkpoint) and each
 finished branch as ``branch-<factor>.h5``, beside the inputs they belong to (``step_bias_inputs.json``). A second
@@ -56,6 +62,9 @@ from jamrheo.run import (
 #: relative deviation of S or P_zz from the finest branch at which a branch counts as separated from it; the step
 #: errors this resolves are 1e-5 to 1e-3, so 1% is chaos (or a step error that large, which the table then shows)
 SEPARATED = 0.01
+#: the early stretch, as a fraction of the coherent one (at least one sample): at the measured growth, tenfold per
+#: strain 0.01-0.02 near phi_J, chaos amplifies the step's error by less than 1.5x over it
+EARLY_FRACTION = 0.05
 #: observables whose deviation marks a separation: the stresses; T (the velocity variance) responds to the step
 #: far more strongly and is reported, not used for it
 SEPARATING = ("shear_stress", "pressure_zz")
@@ -138,14 +147,21 @@ class StepBias:
         count = self.coherent_samples
         return float(self.strain[count - 1]) if count else 0.0
 
+    @property
+    def early_samples(self) -> int:
+        """The samples of the early stretch: the first EARLY_FRACTION of the coherent ones, at least one (0 when a
+        branch separated at the first sample)."""
+        coherent = self.coherent_samples
+        return max(1, round(EARLY_FRACTION * coherent)) if coherent else 0
+
     def rows(self) -> list[dict[str, Any]]:
         """One row per branch: ``factor``, ``dt`` [time], ``steps``, ``engine_seconds`` [s], ``separation_strain``
-        (strain since the branch point of its separation; NaN: none within the span), each observable's mean over
-        the branch (units as in ``StepBranch``), and over the coherent stretch its signed mean relative deviation
-        from the finest branch (``<observable>_bias``) and the RMS of it (``<observable>_deviation``); NaN where
-        the stretch is empty. For a first-order scheme the error of a branch against dt -> 0 is its bias times
-        factor / (factor − finest factor)."""
-        coherent = self.coherent_samples
+        (strain since the branch point where it separated from the finest; NaN: not within the span), each
+        observable's mean over the branch (units as in ``StepBranch``), its RMS relative deviation from the finest
+        over the early stretch (``<observable>_early``) and its largest |relative deviation| over the coherent
+        stretch (``<observable>_max``); NaN where the stretch is empty. Relative: divided by |mean| of the finest
+        branch over its whole span."""
+        coherent, early = self.coherent_samples, self.early_samples
         rows = []
         for branch in self.branches:
             separation = self.separation_index(branch)
@@ -156,9 +172,9 @@ class StepBias:
             }
             for name in COMPARED:
                 row[name] = float(np.mean(branch.series[name]))
-                deviation = self.deviation(branch, name)[:coherent]
-                row[f"{name}_bias"] = float(np.mean(deviation)) if coherent else math.nan
-                row[f"{name}_deviation"] = float(np.sqrt(np.mean(deviation**2))) if coherent else math.nan
+                deviation = self.deviation(branch, name)
+                row[f"{name}_early"] = float(np.sqrt(np.mean(deviation[:early] ** 2))) if early else math.nan
+                row[f"{name}_max"] = float(np.max(np.abs(deviation[:coherent]))) if coherent else math.nan
             rows.append(row)
         return rows
 
@@ -197,10 +213,13 @@ def _save_branch(path: Path, branch: StepBranch, start_step: int, threads: int) 
                              "threads": threads})
 
 
-def _load_branch(path: Path, start_step: int) -> StepBranch:
+def _load_branch(path: Path, start_step: int, factor: float) -> StepBranch:
     import h5py
 
     with h5py.File(path, "r") as handle:
+        if not math.isclose(float(handle.attrs["factor"]), factor, rel_tol=1e-9):
+            raise StepBiasError(f"factors: {path} holds the branch at {float(handle.attrs['factor']):.10g} x the "
+                                f"step, not {factor:.10g}; give that factor or another folder")
         if int(handle.attrs["start_step"]) != start_step:
             raise StepBiasError(f"out: {path} was branched at step {int(handle.attrs['start_step'])}, "
                                 f"{START_FILE} beside it is at step {start_step}; empty the folder")
@@ -265,9 +284,6 @@ def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int,
         state.simulation.threads = threads
         stop = -(-config.transient_steps // sample_every) * sample_every
     simulation = state.simulation
-    if not math.isclose(simulation.dt, config.time_step, rel_tol=1e-9):
-        raise StepBiasError(f"start_from: its run is at step {simulation.dt:.6g}, not the configured "
-                            f"{config.time_step:.6g} (an overlap-rule production)")
     first = simulation.step
     with tqdm(total=stop - first, unit="step", disable=not progress, desc="to the branch point") as bar:
         for chunk_stop in np.linspace(first, stop, CHUNKS + 1).round().astype(int)[1:]:
@@ -285,7 +301,8 @@ def branch_time_steps(
 ) -> StepBias:
     """Branch one sheared state of ``config`` into runs at ``factors`` times its configured step.
 
-    The branch point: the state of ``start_from`` (a checkpoint of a run of ``config``, wherever that run is),
+    The branch point: the state of ``start_from`` (a checkpoint of a run of ``config``, wherever that run is; with
+    ``dt_rule = "reference"``, as ``config`` must have),
     else the end of ``config``'s transient, run here at the configured step; either moved on to the next whole
     number of sampling intervals. Each branch runs ``branch_strain`` (rounded to whole sampling intervals, at
     least MIN_BRANCH_SAMPLES) and samples every ``sample_every`` configured steps (default
@@ -340,7 +357,7 @@ def branch_time_steps(
         for factor in ordered:
             path = _branch_file(out, factor)
             if path.exists():
-                branch = _load_branch(path, start.step)
+                branch = _load_branch(path, start.step, factor)
             else:
                 branch = _advance_branch(start, config, factor, samples, every, bar)
                 _save_branch(path, branch, start.step, threads)

@@ -573,6 +573,14 @@ def _chunk_stops(config: RunConfig, total_steps: int) -> list[int]:
     return sorted(set(range(chunk, total_steps, chunk)) | {total_steps})
 
 
+def refuse_overlap(samples: NDArray[np.float64], config: RunConfig, where: str) -> None:
+    """Stop a run (``SimulationError``) whose samples (rows of SAMPLE_COLUMNS) hold an overlap above
+    ``config.max_overlap`` [d]; ``where`` ends the message. Non-finite numbers the engine refuses itself."""
+    worst_overlap = samples[:, SAMPLE_COLUMNS.index("max_overlap")].max() if samples.size else 0.0
+    if worst_overlap > config.max_overlap:
+        raise SimulationError(f"overlap {worst_overlap:.3g} d exceeds the safe limit {config.max_overlap} d {where}")
+
+
 def _advance_through(
     stops: list[int], config: RunConfig, state: _Progress, bar: tqdm, clock: _CheckpointClock,
     correlation_steps: set[int] | None = None, snapshot_steps: set[int] | None = None,
@@ -582,7 +590,6 @@ def _advance_through(
     blow-up and checkpoint when ``clock`` says so (not at the last stop: the caller decides what follows)."""
     simulation, system = state.simulation, state.simulation.system
     phase = state.phase(config)
-    overlap_column = SAMPLE_COLUMNS.index("max_overlap")
     correlation_steps = correlation_steps or set()
     snapshot_steps = snapshot_steps or set()
     last = stops[-1]
@@ -593,12 +600,7 @@ def _advance_through(
         state.engine_seconds += time.perf_counter() - tic
         state.chunks.append(new_samples)
         bar.update(n_steps)
-        worst_overlap = new_samples[:, overlap_column].max() if new_samples.size else 0.0
-        if worst_overlap > config.max_overlap:
-            raise SimulationError(
-                f"overlap {worst_overlap:.3g} d exceeds the safe limit {config.max_overlap} d at strain "
-                f"{simulation.strain:.4g}: reduce --dt or --rate"
-            )
+        refuse_overlap(new_samples, config, f"at strain {simulation.strain:.4g}: reduce --dt or --rate")
         if stop in correlation_steps and state.correlation is not None:
             state.correlation.add(simulation)
         if stop in snapshot_steps:

@@ -40,6 +40,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -49,12 +50,12 @@ from tqdm import tqdm
 
 from jamrheo import io
 from jamrheo.config import RunConfig
-from jamrheo.engine import SimulationError
 from jamrheo.run import (
     CheckpointError,
     available_cores,
     derived_series,
     load_checkpoint,
+    refuse_overlap,
     save_checkpoint,
     start_state,
 )
@@ -134,12 +135,17 @@ class StepBias:
         first = np.flatnonzero(beyond)
         return int(first[0]) if first.size else None
 
+    @cached_property
+    def separations(self) -> tuple[int | None, ...]:
+        """``separation_index`` of each branch, in the order of ``branches`` (computed once: the stretches and the
+        rows all read them)."""
+        return tuple(self.separation_index(branch) for branch in self.branches)
+
     @property
     def coherent_samples(self) -> int:
         """How many samples, from the branch point on, the deviations are taken over: those before the first
         separation of any branch (all of them if none separates)."""
-        separations = [self.separation_index(branch) for branch in self.branches[1:]]
-        return min((index for index in separations if index is not None), default=self.strain.size)
+        return min((index for index in self.separations[1:] if index is not None), default=self.strain.size)
 
     @property
     def coherent_strain(self) -> float:
@@ -163,8 +169,7 @@ class StepBias:
         branch over its whole span."""
         coherent, early = self.coherent_samples, self.early_samples
         rows = []
-        for branch in self.branches:
-            separation = self.separation_index(branch)
+        for branch, separation in zip(self.branches, self.separations, strict=True):
             row: dict[str, Any] = {
                 "factor": branch.factor, "dt": branch.dt, "steps": branch.steps,
                 "engine_seconds": round(branch.engine_seconds, 2),
@@ -227,18 +232,6 @@ def _load_branch(path: Path, start_step: int, factor: float) -> StepBranch:
                           float(handle.attrs["engine_seconds"]), {name: handle[name][()] for name in KEPT})
 
 
-def _refuse_blow_up(samples: NDArray[np.float64], config: RunConfig, where: str) -> None:
-    """Stop as a run would (``SimulationError``) at a non-finite sample or an overlap above ``config.max_overlap``."""
-    from jamrheo.engine import SAMPLE_COLUMNS
-
-    if not samples.size:
-        return
-    worst = float(samples[:, SAMPLE_COLUMNS.index("max_overlap")].max())
-    if not (np.all(np.isfinite(samples)) and worst <= config.max_overlap):
-        raise SimulationError(f"overlap {worst:.3g} d (or a non-finite number) beyond the safe limit "
-                              f"{config.max_overlap} d {where}")
-
-
 def _advance_branch(start: Any, config: RunConfig, factor: float, samples: int, sample_every: int,
                     bar: tqdm) -> StepBranch:
     """A copy of ``start`` (a ShearSimulation at a whole number of sampling intervals) run at ``factor`` times the
@@ -255,7 +248,7 @@ def _advance_branch(start: Any, config: RunConfig, factor: float, samples: int, 
         tic = time.perf_counter()
         chunk = branch.advance(int(stop) - done, every)
         engine_seconds += time.perf_counter() - tic
-        _refuse_blow_up(chunk, config, f"in the branch at {factor:g} x the step: drop that factor")
+        refuse_overlap(chunk, config, f"in the branch at {factor:g} x the step: drop that factor")
         chunks.append(chunk)
         bar.update(int(stop) - done)
         done = int(stop)
@@ -277,20 +270,19 @@ def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int,
             state = load_checkpoint(start_from, config)
         except CheckpointError as error:
             raise StepBiasError(f"start_from: not a checkpoint of this state point ({error})") from None
-        state.simulation.threads = threads
         stop = -(-state.simulation.step // sample_every) * sample_every
     else:
         state = start_state(config)
-        state.simulation.threads = threads
         stop = -(-config.transient_steps // sample_every) * sample_every
     simulation = state.simulation
+    simulation.threads = threads
     first = simulation.step
     with tqdm(total=stop - first, unit="step", disable=not progress, desc="to the branch point") as bar:
         for chunk_stop in np.linspace(first, stop, CHUNKS + 1).round().astype(int)[1:]:
             done = simulation.step
             if chunk_stop > done:
-                _refuse_blow_up(simulation.advance(int(chunk_stop) - done, sample_every), config,
-                                "before the branch point")
+                refuse_overlap(simulation.advance(int(chunk_stop) - done, sample_every), config,
+                               "before the branch point")
                 bar.update(int(chunk_stop) - done)
     return state
 

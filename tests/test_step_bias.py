@@ -10,6 +10,7 @@ import pytest
 from jamrheo import RunConfig, simulate_state_point
 from jamrheo import step_bias as step_bias_module
 from jamrheo.cli import main
+from jamrheo.engine import max_threads
 from jamrheo.step_bias import StepBiasError, branch_time_steps, write_step_bias
 
 # a dense overdamped linear packing, every particle in contact: N = 100, 10,010 transient steps at the default
@@ -186,6 +187,29 @@ def test_a_run_checkpoint_is_branched_where_that_run_is(tmp_path):
     with pytest.raises(StepBiasError, match="start_from: not a checkpoint of this state point"):
         branch_time_steps(config.model_copy(update={"seed": 9}), [0.5, 1.0], SPAN, tmp_path / "other", EVERY,
                           start_from=tmp_path / "checkpoint.h5", progress=False)
+
+
+@pytest.mark.skipif(max_threads() < 2, reason="needs numba to allow 2 threads")
+def test_a_resume_keeps_the_thread_count_the_branch_point_was_reached_with(tmp_path):
+    """Branches on K threads and on 1 are different trajectories in their rounding: a branch added later runs on
+    the count recorded in start.h5, whatever the configuration or the machine would choose now."""
+    import h5py
+
+    out = tmp_path / "out"
+    threaded = RunConfig(**DENSE, threads=2)
+    branch_time_steps(threaded, [0.5, 1.0], SPAN, out, EVERY, progress=False)
+    # left out, the thread count below 2000 particles is 1
+    branch_time_steps(RunConfig(**DENSE), [0.5, 1.0, 2.0], SPAN, out, EVERY, progress=False)
+    with h5py.File(out / "branch-2.h5", "r") as handle:
+        assert int(handle.attrs["threads"]) == 2
+    with pytest.raises(StepBiasError, match=r"threads: the branches in .* run on 2 threads .* give threads 2"):
+        branch_time_steps(RunConfig(**DENSE, threads=1), [0.5, 1.0, 4.0], SPAN, out, EVERY, progress=False)
+    assert not (out / "branch-4.h5").exists()
+    # a branch file of another count (left by a resume before the count was kept) is refused, not mixed in
+    with h5py.File(out / "branch-1.h5", "r+") as handle:
+        handle.attrs["threads"] = 1
+    with pytest.raises(StepBiasError, match=r"threads: .*branch-1.h5 ran on 1 threads, the other branches .* on 2"):
+        branch_time_steps(threaded, [0.5, 1.0, 2.0], SPAN, out, EVERY, progress=False)
 
 
 def test_the_command_prints_the_table_and_refuses_bad_factors_in_one_line(tmp_path, capsys):

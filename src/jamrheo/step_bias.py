@@ -29,6 +29,11 @@ finished branch as ``branch-<factor>.h5``, beside the inputs they belong to (``s
 call with the same inputs reads them and runs only the factors it lacks; other inputs are refused. The transient
 before the branch point is not checkpointed: for a long one, run the point with ``jamrheo run`` and branch its
 checkpoint (``start_from``).
+
+All branches run on one thread count, the one the branch point was reached with (recorded in ``start.h5`` and in
+each branch file): K threads sum the forces in another order than K' threads do, and that rounding difference, grown
+by chaos, would be read as part of the step's. A resume on another machine keeps that count, or is refused when it
+cannot.
 """
 
 from __future__ import annotations
@@ -50,6 +55,7 @@ from tqdm import tqdm
 
 from jamrheo import io
 from jamrheo.config import RunConfig
+from jamrheo.engine import check_threads
 from jamrheo.run import (
     CheckpointError,
     available_cores,
@@ -218,7 +224,7 @@ def _save_branch(path: Path, branch: StepBranch, start_step: int, threads: int) 
                              "threads": threads})
 
 
-def _load_branch(path: Path, start_step: int, factor: float) -> StepBranch:
+def _load_branch(path: Path, start_step: int, factor: float, threads: int) -> StepBranch:
     import h5py
 
     with h5py.File(path, "r") as handle:
@@ -228,6 +234,9 @@ def _load_branch(path: Path, start_step: int, factor: float) -> StepBranch:
         if int(handle.attrs["start_step"]) != start_step:
             raise StepBiasError(f"out: {path} was branched at step {int(handle.attrs['start_step'])}, "
                                 f"{START_FILE} beside it is at step {start_step}; empty the folder")
+        if int(handle.attrs["threads"]) != threads:
+            raise StepBiasError(f"threads: {path} ran on {int(handle.attrs['threads'])} threads, the other branches "
+                                f"of its folder on {threads}: one trajectory needs one count; empty the folder")
         return StepBranch(float(handle.attrs["factor"]), float(handle.attrs["dt"]), int(handle.attrs["steps"]),
                           float(handle.attrs["engine_seconds"]), {name: handle[name][()] for name in KEPT})
 
@@ -276,6 +285,7 @@ def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int,
         stop = -(-config.transient_steps // sample_every) * sample_every
     simulation = state.simulation
     simulation.threads = threads
+    state.record_computation()  # start.h5 keeps the branches' thread count (_branch_threads)
     first = simulation.step
     with tqdm(total=stop - first, unit="step", disable=not progress, desc="to the branch point") as bar:
         for chunk_stop in np.linspace(first, stop, CHUNKS + 1).round().astype(int)[1:]:
@@ -285,6 +295,28 @@ def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int,
                                "before the branch point")
                 bar.update(int(chunk_stop) - done)
     return state
+
+
+def _branch_threads(config: RunConfig, state: Any, out: Path) -> int:
+    """The thread count of the branches in ``out``, whose branch point ``state`` was read from its ``start.h5``:
+    the one recorded there, else (a ``start.h5`` from before it was recorded) that of a finished branch, else what a
+    run of ``config`` would use here."""
+    import h5py
+
+    recorded = state.computed_as[-1].threads if state.computed_as else None
+    finished = sorted(out.glob("branch-*.h5"))
+    if recorded is None and finished:
+        with h5py.File(finished[0], "r") as handle:
+            recorded = int(handle.attrs["threads"])
+    if recorded is None:
+        return config.threads_on(available_cores())
+    if config.threads is not None and config.threads != recorded:
+        raise StepBiasError(f"threads: the branches in {out} run on {recorded} threads (one trajectory needs one "
+                            f"count); give threads {recorded}, or leave it out, or empty the folder")
+    if recorded > available_cores():
+        raise StepBiasError(f"threads: the branches in {out} run on {recorded} threads and {available_cores()} "
+                            f"cores are available here; resume where {recorded} are, or empty the folder")
+    return int(recorded)
 
 
 def branch_time_steps(
@@ -331,12 +363,17 @@ def branch_time_steps(
                                 "another folder or empty it")
     elif start_path.exists() or any(out.glob("branch-*.h5")):
         raise StepBiasError(f"out: {out} holds step-bias files of no recorded inputs; choose another folder")
-    # as a run of config would: one thread below 2000 particles (bit for bit deterministic), else all cores
-    threads = config.threads_on(available_cores())
     if start_path.exists():
         state = load_checkpoint(start_path, config)
+        threads = _branch_threads(config, state, out)
         state.simulation.threads = threads
     else:
+        # as a run of config would: one thread below 2000 particles (bit for bit deterministic), else all cores
+        threads = config.threads_on(available_cores())
+        try:
+            check_threads(threads)
+        except ValueError as error:
+            raise StepBiasError(str(error)) from None
         state = _branch_point(config, start_from, every, threads, progress)
         io.write_json(inputs_path, inputs)
         save_checkpoint(start_path, config, state)
@@ -349,7 +386,7 @@ def branch_time_steps(
         for factor in ordered:
             path = _branch_file(out, factor)
             if path.exists():
-                branch = _load_branch(path, start.step, factor)
+                branch = _load_branch(path, start.step, factor, threads)
             else:
                 branch = _advance_branch(start, config, factor, samples, every, bar)
                 _save_branch(path, branch, start.step, threads)

@@ -4,7 +4,6 @@ import csv
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -346,24 +345,28 @@ def test_a_second_sweep_on_the_same_campaign_is_refused(tmp_path):
     assert not list(campaign.root.glob("workspace/*/summary.json"))
 
 
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
+def _written_address(scheduler_file):
+    try:
+        return json.loads(scheduler_file.read_text()).get("address")
+    except json.JSONDecodeError:  # still being written
+        return None
 
 
-def start_dask_cluster(port):
-    address = f"tcp://127.0.0.1:{port}"
-    scheduler = subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port",
-                                  str(port), "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+def start_dask_cluster(directory):
+    """A scheduler on a port of its own choosing and one worker; the scheduler's address, read from the file it
+    writes once it listens (a port probed free and handed over could be taken by a parallel test meanwhile)."""
+    scheduler_file = Path(directory) / f"scheduler-{time.monotonic_ns()}.json"
+    scheduler = subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", "0",
+                                  "--scheduler-file", str(scheduler_file), "--no-dashboard"],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_for(scheduler_file.exists, timeout=60)
+        address = wait_for(lambda: _written_address(scheduler_file), timeout=10)
+    except BaseException:
+        stop([scheduler])
+        raise
     worker = subprocess.Popen([sys.executable, "-m", "dask", "worker", address, "--nworkers", "1", "--nthreads", "1",
                                "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-
-    def scheduler_listens():
-        with socket.socket() as probe:
-            return probe.connect_ex(("127.0.0.1", port)) == 0
-
-    wait_for(scheduler_listens, timeout=60)
     return address, [worker, scheduler]
 
 
@@ -379,8 +382,7 @@ def stop(processes):
 def test_a_lost_scheduler_ends_the_sweep_with_one_line_and_a_rerun_resumes(tmp_path):
     path = write_campaign(tmp_path, RESUMABLE.replace("strain = 3.0", "strain = 15.0"))
     workspace = tmp_path / "workspace" / "workspace"
-    port = free_port()
-    address, processes = start_dask_cluster(port)
+    address, processes = start_dask_cluster(tmp_path)
     # the client gives up reconnecting after this (30 s by default)
     environment = {**os.environ, "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "3s"}
     try:
@@ -396,7 +398,7 @@ def test_a_lost_scheduler_ends_the_sweep_with_one_line_and_a_rerun_resumes(tmp_p
         assert not list(workspace.glob("*/failure.json"))  # a lost scheduler is no failure of the points
     finally:
         stop(processes)
-    address, processes = start_dask_cluster(free_port())
+    address, processes = start_dask_cluster(tmp_path)
     try:
         again = jamrheo("sweep", str(path), "--scheduler", address, "--quiet")
         assert again.returncode == 0, again.stderr
@@ -407,25 +409,10 @@ def test_a_lost_scheduler_ends_the_sweep_with_one_line_and_a_rerun_resumes(tmp_p
 
 def test_sweep_on_an_existing_dask_cluster(tmp_path):
     path = write_campaign(tmp_path, TINY.format(phi="[0.6, 0.62]"))
-    port = free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    scheduler = subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port",
-                                  str(port), "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    worker = subprocess.Popen([sys.executable, "-m", "dask", "worker", address, "--nworkers", "1", "--nthreads", "1",
-                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    address, processes = start_dask_cluster(tmp_path)
     try:
-        def scheduler_listens():
-            with socket.socket() as probe:
-                return probe.connect_ex(("127.0.0.1", port)) == 0
-
-        wait_for(scheduler_listens, timeout=60)
         result = jamrheo("sweep", str(path), "--scheduler", address, "--quiet")
         assert result.returncode == 0, result.stderr
         assert "ran 2 point(s); 2/2 done" in result.stdout
     finally:
-        for process in (worker, scheduler):
-            process.terminate()
-            try:
-                process.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                process.kill()
+        stop(processes)

@@ -129,12 +129,6 @@ def test_list_shows_every_preset_with_grid_cost_and_purpose():
     assert result.stdout.count("time step  dt_rule overlap") == len(overlap_presets)
 
 
-def _free_port():
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
 @pytest.mark.parametrize(
     "arguments,named",
     [
@@ -169,9 +163,13 @@ def test_a_2d_inertial_preset_file_is_refused_before_anything_is_written(tmp_pat
 
 
 def test_an_unreachable_scheduler_is_refused_before_anything_is_written(tmp_path):
-    address = f"tcp://127.0.0.1:{_free_port()}"
-    with pytest.raises(ReproduceError, match=f"^--scheduler: cannot reach {address} within 2 s"):
-        plan_reproduction("demo", tmp_path / "out", scheduler=address, scheduler_timeout=2.0)
+    # a port bound and not listening, held for the whole test: connections to it are refused, and no parallel
+    # test can start a scheduler there meanwhile
+    with socket.socket() as bound:
+        bound.bind(("127.0.0.1", 0))
+        address = f"tcp://127.0.0.1:{bound.getsockname()[1]}"
+        with pytest.raises(ReproduceError, match=f"^--scheduler: cannot reach {address} within 2 s"):
+            plan_reproduction("demo", tmp_path / "out", scheduler=address, scheduler_timeout=2.0)
     assert list(tmp_path.iterdir()) == []
 
 

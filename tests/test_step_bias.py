@@ -10,7 +10,7 @@ import pytest
 from jamrheo import RunConfig, simulate_state_point
 from jamrheo import step_bias as step_bias_module
 from jamrheo.cli import main
-from jamrheo.engine import max_threads
+from jamrheo.run import available_cores
 from jamrheo.step_bias import StepBiasError, branch_time_steps, write_step_bias
 
 # a dense overdamped linear packing, every particle in contact: N = 100, 10,010 transient steps at the default
@@ -189,27 +189,43 @@ def test_a_run_checkpoint_is_branched_where_that_run_is(tmp_path):
                           start_from=tmp_path / "checkpoint.h5", progress=False)
 
 
-@pytest.mark.skipif(max_threads() < 2, reason="needs numba to allow 2 threads")
-def test_a_resume_keeps_the_thread_count_the_branch_point_was_reached_with(tmp_path):
-    """Branches on K threads and on 1 are different trajectories in their rounding: a branch added later runs on
-    the count recorded in start.h5, whatever the configuration or the machine would choose now."""
+@pytest.mark.skipif(available_cores() < 2, reason="needs 2 cores that numba may use")
+def test_a_resume_computes_new_branches_as_the_branch_point_was_computed(tmp_path, monkeypatch):
+    """Branches on K threads and on 1 differ in their rounding: a branch added later runs on the thread count and
+    storage order the folder records, whatever the machine would choose now; a resume that cannot, or a finished
+    branch computed otherwise, is refused before any branch is computed."""
     import h5py
 
     out = tmp_path / "out"
     threaded = RunConfig(**DENSE, threads=2)
     branch_time_steps(threaded, [0.5, 1.0], SPAN, out, EVERY, progress=False)
-    # left out, the thread count below 2000 particles is 1
+    recorded = json.loads((out / "step_bias_inputs.json").read_text())["computed_as"]
+    assert recorded == {"threads": 2, "sort_every": 0}  # the storage order is off below 4000 particles
+    # left out, the thread count below 2000 particles would be 1
     branch_time_steps(RunConfig(**DENSE), [0.5, 1.0, 2.0], SPAN, out, EVERY, progress=False)
     with h5py.File(out / "branch-2.h5", "r") as handle:
-        assert int(handle.attrs["threads"]) == 2
-    with pytest.raises(StepBiasError, match=r"threads: the branches in .* run on 2 threads .* give threads 2"):
-        branch_time_steps(RunConfig(**DENSE, threads=1), [0.5, 1.0, 4.0], SPAN, out, EVERY, progress=False)
-    assert not (out / "branch-4.h5").exists()
-    # a branch file of another count (left by a resume before the count was kept) is refused, not mixed in
+        assert (int(handle.attrs["threads"]), int(handle.attrs["sort_every"])) == (2, 0)
+
+    def refused(config, message, factors=(0.25, 0.5, 1.0)):
+        with pytest.raises(StepBiasError, match=message):
+            branch_time_steps(config, list(factors), SPAN, out, EVERY, progress=False)
+        assert not (out / "branch-0.25.h5").exists()
+
+    refused(RunConfig(**DENSE, threads=1),
+            r"^threads: the check in .* computes its branches on 2 thread\(s\) with sort_every 0 .* give threads 2")
+    refused(RunConfig(**DENSE, sort_every=100), r"^sort_every: .* give sort_every 0")
+    with monkeypatch.context() as patch:
+        patch.setattr(step_bias_module, "available_cores", lambda: 1)
+        refused(RunConfig(**DENSE), r"^threads: .* and this process may use 1 .* resume where 2 are")
+    # a folder from before the way was recorded: its finished branches' way is kept
+    inputs = out / "step_bias_inputs.json"
+    inputs.write_text(json.dumps({key: value for key, value in json.loads(inputs.read_text()).items()
+                                  if key != "computed_as"}))
+    refused(RunConfig(**DENSE, threads=1), r"^threads: .* on 2 thread\(s\) with sort_every 0")
+    # a finished branch computed another way (left by a resume before the way was kept) is refused, not mixed in
     with h5py.File(out / "branch-1.h5", "r+") as handle:
         handle.attrs["threads"] = 1
-    with pytest.raises(StepBiasError, match=r"threads: .*branch-1.h5 ran on 1 threads, the other branches .* on 2"):
-        branch_time_steps(threaded, [0.5, 1.0, 2.0], SPAN, out, EVERY, progress=False)
+    refused(threaded, r"^threads: .*branch-1.h5 ran on 1 thread\(s\) with sort_every 0, the check in its folder on 2")
 
 
 def test_the_command_prints_the_table_and_refuses_bad_factors_in_one_line(tmp_path, capsys):

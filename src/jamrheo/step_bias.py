@@ -30,10 +30,11 @@ call with the same inputs reads them and runs only the factors it lacks; other i
 before the branch point is not checkpointed: for a long one, run the point with ``jamrheo run`` and branch its
 checkpoint (``start_from``).
 
-All branches run on one thread count, the one the branch point was reached with (recorded in ``start.h5`` and in
-each branch file): K threads sum the forces in another order than K' threads do, and that rounding difference, grown
-by chaos, would be read as part of the step's. A resume on another machine keeps that count, or is refused when it
-cannot.
+All branches of a check are computed alike: on one thread count and one storage order (``sort_every``), those the
+branch point was reached with, recorded in ``step_bias_inputs.json`` and in each branch file. K threads sum the
+forces in another order than K' threads do, as another storage order does, and that rounding difference, grown by
+chaos, would be read as part of the step's. A resume keeps the recorded way whatever the machine would choose now,
+and is refused when it cannot.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ import json
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -55,7 +56,7 @@ from tqdm import tqdm
 
 from jamrheo import io
 from jamrheo.config import RunConfig
-from jamrheo.engine import check_threads
+from jamrheo.engine import check_sort_every, check_threads, default_sort_every
 from jamrheo.run import (
     CheckpointError,
     available_cores,
@@ -213,7 +214,20 @@ def _branch_file(out: Path, factor: float) -> Path:
     return out / f"branch-{factor:.6g}.h5"
 
 
-def _save_branch(path: Path, branch: StepBranch, start_step: int, threads: int) -> None:
+@dataclass(frozen=True)
+class BranchComputation:
+    """How every branch of a check is computed: ``threads`` and storage order ``sort_every`` (``ShearSimulation``);
+    ``sort_every`` None for branch files written before it was recorded."""
+
+    threads: int
+    sort_every: int | None
+
+    def describe(self) -> str:
+        order = "" if self.sort_every is None else f" with sort_every {self.sort_every}"
+        return f"{self.threads} thread(s){order}"
+
+
+def _save_branch(path: Path, branch: StepBranch, start_step: int, computation: BranchComputation) -> None:
     import h5py
 
     with io.atomic_path(path) as temporary, h5py.File(temporary, "w") as handle:
@@ -221,12 +235,26 @@ def _save_branch(path: Path, branch: StepBranch, start_step: int, threads: int) 
             handle.create_dataset(name, data=values, compression="gzip", shuffle=True)
         handle.attrs.update({"factor": branch.factor, "dt": branch.dt, "steps": branch.steps,
                              "engine_seconds": branch.engine_seconds, "start_step": start_step,
-                             "threads": threads})
+                             "threads": computation.threads, "sort_every": computation.sort_every})
 
 
-def _load_branch(path: Path, start_step: int, factor: float, threads: int) -> StepBranch:
+def _branch_computation_of(path: Path) -> BranchComputation:
     import h5py
 
+    with h5py.File(path, "r") as handle:
+        sort_every = int(handle.attrs["sort_every"]) if "sort_every" in handle.attrs else None
+        return BranchComputation(int(handle.attrs["threads"]), sort_every)
+
+
+def _load_branch(path: Path, start_step: int, factor: float, computation: BranchComputation) -> StepBranch:
+    """The finished branch in ``path``; StepBiasError when it is not the branch at ``factor`` of the branch point at
+    ``start_step`` computed as ``computation``."""
+    import h5py
+
+    stored = _branch_computation_of(path)
+    if stored.threads != computation.threads or stored.sort_every not in (None, computation.sort_every):
+        raise StepBiasError(f"threads: {path} ran on {stored.describe()}, the check in its folder on "
+                            f"{computation.describe()}: one trajectory needs one way of computing; empty the folder")
     with h5py.File(path, "r") as handle:
         if not math.isclose(float(handle.attrs["factor"]), factor, rel_tol=1e-9):
             raise StepBiasError(f"factors: {path} holds the branch at {float(handle.attrs['factor']):.10g} x the "
@@ -234,9 +262,6 @@ def _load_branch(path: Path, start_step: int, factor: float, threads: int) -> St
         if int(handle.attrs["start_step"]) != start_step:
             raise StepBiasError(f"out: {path} was branched at step {int(handle.attrs['start_step'])}, "
                                 f"{START_FILE} beside it is at step {start_step}; empty the folder")
-        if int(handle.attrs["threads"]) != threads:
-            raise StepBiasError(f"threads: {path} ran on {int(handle.attrs['threads'])} threads, the other branches "
-                                f"of its folder on {threads}: one trajectory needs one count; empty the folder")
         return StepBranch(float(handle.attrs["factor"]), float(handle.attrs["dt"]), int(handle.attrs["steps"]),
                           float(handle.attrs["engine_seconds"]), {name: handle[name][()] for name in KEPT})
 
@@ -268,7 +293,8 @@ def _advance_branch(start: Any, config: RunConfig, factor: float, samples: int, 
     return StepBranch(factor, dt, steps, engine_seconds, {name: np.asarray(series[name], float) for name in KEPT})
 
 
-def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int, threads: int, progress: bool) -> Any:
+def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int, computation: BranchComputation,
+                  progress: bool) -> Any:
     """The run state to branch: ``start_from``'s, or that at the end of ``config``'s transient; moved on at the
     configured step to the next whole number of sampling intervals, so that every branch samples the same
     instants."""
@@ -284,8 +310,8 @@ def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int,
         state = start_state(config)
         stop = -(-config.transient_steps // sample_every) * sample_every
     simulation = state.simulation
-    simulation.threads = threads
-    state.record_computation()  # start.h5 keeps the branches' thread count (_branch_threads)
+    _compute_as(simulation, computation)
+    state.record_computation()
     first = simulation.step
     with tqdm(total=stop - first, unit="step", disable=not progress, desc="to the branch point") as bar:
         for chunk_stop in np.linspace(first, stop, CHUNKS + 1).round().astype(int)[1:]:
@@ -297,26 +323,47 @@ def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int,
     return state
 
 
-def _branch_threads(config: RunConfig, state: Any, out: Path) -> int:
-    """The thread count of the branches in ``out``, whose branch point ``state`` was read from its ``start.h5``:
-    the one recorded there, else (a ``start.h5`` from before it was recorded) that of a finished branch, else what a
-    run of ``config`` would use here."""
-    import h5py
+def _compute_as(simulation: Any, computation: BranchComputation) -> None:
+    simulation.threads = computation.threads
+    if computation.sort_every is not None:
+        simulation.sort_every = computation.sort_every
 
-    recorded = state.computed_as[-1].threads if state.computed_as else None
+
+def _new_computation(config: RunConfig) -> BranchComputation:
+    """As a run of ``config`` would compute here: one thread below 2000 particles (bit for bit deterministic), else
+    all cores; the configured or the automatic storage order."""
+    threads = config.threads_on(available_cores())
+    try:
+        check_threads(threads)
+        if config.sort_every is not None:
+            check_sort_every(config.sort_every)
+    except ValueError as error:
+        raise StepBiasError(str(error)) from None
+    sort_every = config.sort_every if config.sort_every is not None else default_sort_every(config.n)
+    return BranchComputation(threads, sort_every)
+
+
+def _kept_computation(config: RunConfig, recorded: dict[str, Any] | None, out: Path) -> BranchComputation:
+    """The way the check in ``out`` computes its branches: the one ``step_bias_inputs.json`` records, else (a
+    folder from before it was recorded) a finished branch's, else a new one. StepBiasError when ``config`` asks for
+    another, or this machine cannot run its thread count."""
     finished = sorted(out.glob("branch-*.h5"))
-    if recorded is None and finished:
-        with h5py.File(finished[0], "r") as handle:
-            recorded = int(handle.attrs["threads"])
-    if recorded is None:
-        return config.threads_on(available_cores())
-    if config.threads is not None and config.threads != recorded:
-        raise StepBiasError(f"threads: the branches in {out} run on {recorded} threads (one trajectory needs one "
-                            f"count); give threads {recorded}, or leave it out, or empty the folder")
-    if recorded > available_cores():
-        raise StepBiasError(f"threads: the branches in {out} run on {recorded} threads and {available_cores()} "
-                            f"cores are available here; resume where {recorded} are, or empty the folder")
-    return int(recorded)
+    if recorded is not None:
+        kept = BranchComputation(int(recorded["threads"]), recorded["sort_every"])
+    elif finished:
+        kept = _branch_computation_of(finished[0])
+    else:
+        return _new_computation(config)
+    source = f"the check in {out} computes its branches on {kept.describe()} (one trajectory needs one way)"
+    if config.threads is not None and config.threads != kept.threads:
+        raise StepBiasError(f"threads: {source}; give threads {kept.threads}, or leave it out, or empty the folder")
+    if config.sort_every is not None and kept.sort_every is not None and config.sort_every != kept.sort_every:
+        raise StepBiasError(f"sort_every: {source}; give sort_every {kept.sort_every}, or leave it out, or empty "
+                            "the folder")
+    if kept.threads > available_cores():
+        raise StepBiasError(f"threads: {source}, and this process may use {available_cores()} (its cores, capped by "
+                            f"NUMBA_NUM_THREADS); resume where {kept.threads} are, or empty the folder")
+    return kept
 
 
 def branch_time_steps(
@@ -357,39 +404,40 @@ def branch_time_steps(
         "start_from": None if start_from is None else str(start_from.resolve()),
     }))
     inputs_path, start_path = out / INPUTS_FILE, out / START_FILE
+    recorded: dict[str, Any] | None = None
     if inputs_path.exists():
-        if json.loads(inputs_path.read_text()) != inputs:
+        on_disk = json.loads(inputs_path.read_text())
+        # how the branches are computed is no input: a resume keeps it (folders written before it was kept lack it)
+        recorded = on_disk.pop("computed_as", None)
+        if on_disk != inputs:
             raise StepBiasError(f"out: {out} holds a step-bias check of other inputs (its {INPUTS_FILE}); choose "
                                 "another folder or empty it")
     elif start_path.exists() or any(out.glob("branch-*.h5")):
         raise StepBiasError(f"out: {out} holds step-bias files of no recorded inputs; choose another folder")
+    computation = _kept_computation(config, recorded, out)
     if start_path.exists():
-        state = load_checkpoint(start_path, config)
-        threads = _branch_threads(config, state, out)
-        state.simulation.threads = threads
-    else:
-        # as a run of config would: one thread below 2000 particles (bit for bit deterministic), else all cores
-        threads = config.threads_on(available_cores())
         try:
-            check_threads(threads)
-        except ValueError as error:
-            raise StepBiasError(str(error)) from None
-        state = _branch_point(config, start_from, every, threads, progress)
-        io.write_json(inputs_path, inputs)
+            state = load_checkpoint(start_path, config)
+        except CheckpointError as error:
+            raise StepBiasError(f"out: its {START_FILE} cannot be resumed ({error}); empty the folder") from None
+        _compute_as(state.simulation, computation)
+    else:
+        state = _branch_point(config, start_from, every, computation, progress)
+        io.write_json(inputs_path, {**inputs, "computed_as": asdict(computation)})
         save_checkpoint(start_path, config, state)
     start = state.simulation
-    # counted in each branch's own steps, whose speed is the same at every factor (so the ETA is right); finished
-    # branches are not counted
-    total = sum(samples * round(every / factor) for factor in ordered if not _branch_file(out, factor).exists())
+    # every finished branch is checked before any new one is computed
+    finished = {factor: _load_branch(_branch_file(out, factor), start.step, factor, computation)
+                for factor in ordered if _branch_file(out, factor).exists()}
+    # counted in each branch's own steps, whose speed is the same at every factor (so the ETA is right)
+    total = sum(samples * round(every / factor) for factor in ordered if factor not in finished)
     branches = []
     with tqdm(total=total, unit="step", disable=not progress, desc="branches") as bar:
         for factor in ordered:
-            path = _branch_file(out, factor)
-            if path.exists():
-                branch = _load_branch(path, start.step, factor, threads)
-            else:
+            branch = finished.get(factor)
+            if branch is None:
                 branch = _advance_branch(start, config, factor, samples, every, bar)
-                _save_branch(path, branch, start.step, threads)
+                _save_branch(_branch_file(out, factor), branch, start.step, computation)
             branches.append(branch)
     reference = branches[0].series["time"]
     for branch in branches[1:]:  # the instants are the same by construction: a failure here is a bug

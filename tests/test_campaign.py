@@ -359,9 +359,13 @@ def start_dask_cluster(directory):
     scheduler = subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", "0",
                                   "--scheduler-file", str(scheduler_file), "--no-dashboard"],
                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def written_address():
+        assert scheduler.poll() is None, f"the Dask scheduler exited at start (code {scheduler.returncode})"
+        return _written_address(scheduler_file) if scheduler_file.exists() else None
+
     try:
-        wait_for(scheduler_file.exists, timeout=60)
-        address = wait_for(lambda: _written_address(scheduler_file), timeout=10)
+        address = wait_for(written_address, timeout=60)
     except BaseException:
         stop([scheduler])
         raise
@@ -389,6 +393,7 @@ def test_a_lost_scheduler_ends_the_sweep_with_one_line_and_a_rerun_resumes(tmp_p
         sweep = subprocess.Popen([sys.executable, "-m", "jamrheo", "sweep", str(path), "--scheduler", address,
                                   "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                  env=environment)
+        processes.append(sweep)  # stopped with the cluster, should the test fail before it ends
         wait_for(lambda: list(workspace.glob("*/checkpoint.h5")))
         processes[1].kill()  # the scheduler
         _, stderr = sweep.communicate(timeout=120)

@@ -235,6 +235,38 @@ def test_a_model_whose_rows_mix_dynamics_is_reported_and_the_others_are_analysed
     assert any(error.startswith("hertz: ") and "one dynamics and dimension" in error for error in payload["errors"])
 
 
+def test_a_2d_table_is_collapsed_about_the_2d_jamming_density_unless_told_otherwise(tmp_path):
+    """Without --phi-j a 2D table is analysed about Olsson and Teitel's rho_c = 0.8415 (Hatano's 0.646 would put
+    every disk density on one branch); a jamming density beyond the packing limit of the table's dimension is
+    refused in one line naming --phi-j."""
+    from jamrheo.analysis.analyze import DEFAULT_PHI_J, AnalysisOptions, analyze_table, default_phi_j
+
+    disks, spheres = tmp_path / "disks" / "results.csv", tmp_path / "spheres" / "results.csv"
+    disks.parent.mkdir()
+    spheres.parent.mkdir()
+    write_synthetic_table(spheres)
+    with open(spheres, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    shift = DEFAULT_PHI_J[2] - PHI_J  # the synthetic data jam at PHI_J
+    write_rows(disks, [{**row, "phi": float(row["phi"]) + shift, "inputs.dim": 2, "inputs.dynamics": "overdamped"}
+                       for row in rows])
+    assert (default_phi_j(disks), default_phi_j(spheres)) == (0.8415, 0.646)
+    result = jamrheo("analyze", str(disks), "--bootstrap", "0", "--no-systematics")
+    assert result.returncode == 0, result.stderr
+    fitted = {(row["model"], row["observable"]): row for row in json.loads(
+        (disks.parent / "exponents.json").read_text())["exponents"]}
+    linear = fitted[("linear", "shear_stress")]
+    assert linear["phi_j"] == pytest.approx(0.8415)
+    assert (linear["a"], linear["b"]) == (pytest.approx(1.2, abs=0.1), pytest.approx(1.9, abs=0.2))
+    options = AnalysisOptions(phi_j=0.8, bootstrap=0, systematics=False, phi_j_fit=False)
+    with pytest.raises(CollapseError, match=r"^--phi-j: must be in \(0, 0.74\) for spheres \(dim 3\) \(got 0.8\)"):
+        analyze_table(spheres, tmp_path / "out", options)
+    options.phi_j = 0.95
+    with pytest.raises(CollapseError, match=r"^--phi-j: must be in \(0, 0.9\) for disks \(dim 2\)"):
+        analyze_table(disks, tmp_path / "out", options)
+    assert not (tmp_path / "out").exists()
+
+
 def test_analyze_refuses_a_table_that_cannot_be_collapsed(tmp_path):
     table = tmp_path / "results.csv"
     table.write_text("model,phi,rate,shear_stress,shear_stress_err\nlinear,0.6,0.001,1.0,0.1\n")

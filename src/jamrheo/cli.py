@@ -109,7 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
                              help="campaign.toml (uses WORKSPACE/results.csv) or a results table (.csv / .parquet)")
         command.add_argument("--out", type=Path, default=None,
                              help="output directory (default: the workspace, or the table's directory)")
-        command.add_argument("--phi-j", type=float, default=0.646, help="jamming density (default 0.646, as Hatano)")
+        command.add_argument("--phi-j", type=float, default=None,
+                             help="jamming density (default: 0.646 for a 3D table, as Hatano; 0.8415 for a 2D one, "
+                                  "Olsson and Teitel's)")
         command.add_argument("--fit-phi-j", action="store_true", help="fit phi_J too (starting from --phi-j)")
         command.add_argument("--bootstrap", type=int, default=100, help="bootstrap resamples for errors (default 100)")
         command.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
@@ -155,7 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--out", type=Path, default=None, help="output directory (default ./jamrheo-reproduce-NAME)")
     reproduce.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
     reproduce.add_argument("--scheduler", default=None, help="address of a running Dask scheduler, tcp://HOST:PORT")
-    reproduce.add_argument("--models", default=None, help="comma-separated subset of linear,hertz (default: both)")
+    reproduce.add_argument("--models", default=None,
+                           help="comma-separated subset of linear,hertz (default: the preset's models)")
     reproduce.add_argument("--retry-failed", action="store_true", help="also rerun points that failed, from scratch")
     reproduce.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
@@ -355,19 +358,17 @@ def _finite_size(arguments: argparse.Namespace) -> int:
 
 
 def _analyze(arguments: argparse.Namespace, with_report: bool) -> int:
-    from jamrheo.analysis.analyze import AnalysisOptions, analyze_table, format_table
+    from jamrheo.analysis.analyze import AnalysisOptions, analyze_table, default_phi_j, format_table
     from jamrheo.analysis.collapse import CollapseError
     from jamrheo.campaign import CampaignError
 
-    if not 0.0 < arguments.phi_j < 0.74:
-        print(f"jamrheo: error: --phi-j: must be in (0, 0.74) (got {arguments.phi_j})", file=sys.stderr)
-        return 2
     if arguments.bootstrap < 0:
         print(f"jamrheo: error: --bootstrap: must be >= 0 (got {arguments.bootstrap})", file=sys.stderr)
         return 2
     try:
         table, out = _analysis_paths(arguments)
-        options = AnalysisOptions(arguments.phi_j, arguments.fit_phi_j, arguments.bootstrap, arguments.seed,
+        phi_j = default_phi_j(table) if arguments.phi_j is None else arguments.phi_j
+        options = AnalysisOptions(phi_j, arguments.fit_phi_j, arguments.bootstrap, arguments.seed,
                                   systematics=not arguments.no_systematics, resample=arguments.resample,
                                   correction=arguments.correction, marked=arguments.marked)
         payload = analyze_table(table, out, options)

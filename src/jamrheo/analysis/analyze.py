@@ -31,7 +31,16 @@ from jamrheo.analysis.olsson_teitel import (
     variant_rows,
 )
 from jamrheo.analysis.systematics import systematic_variants
-from jamrheo.analysis.table import OBSERVABLES, combine_runs, model_system, models_in, read_table, scaling_data
+from jamrheo.analysis.table import (
+    OBSERVABLES,
+    combine_runs,
+    model_system,
+    models_in,
+    read_table,
+    row_dimension,
+    scaling_data,
+)
+from jamrheo.config import PHI_MAX, PHI_MAX_2D
 from jamrheo.statistics import in_combined_sigmas
 
 #: Hatano, Table I: (a, a_err, b, b_err) with a = y_Phi (or y'_Phi, x_Phi) and b = y_Phi / y_gamma (etc.).
@@ -58,12 +67,35 @@ CSV_COLUMNS = (
 )
 
 
+#: the jamming density assumed unless one is given, per dimension: Hatano's 0.646 for the 3D spheres (1 : 0.7),
+#: Olsson and Teitel's rho_c = 0.8415 for the 2D disks (1 : 1.4)
+DEFAULT_PHI_J = {3: 0.646, 2: 0.8415}
+#: the packing limit a jamming density must lie below, per dimension (RunConfig's bound on phi)
+PHI_J_LIMIT = {3: PHI_MAX, 2: PHI_MAX_2D}
+
+
+def default_phi_j(table: Path) -> float:
+    """DEFAULT_PHI_J of the dimension of ``table``'s rows (the 3D one for a table of several dimensions)."""
+    dimensions = {row_dimension(row) for row in read_table(table)}
+    return DEFAULT_PHI_J.get(dimensions.pop(), DEFAULT_PHI_J[3]) if len(dimensions) == 1 else DEFAULT_PHI_J[3]
+
+
+def check_phi_j(phi_j: float, rows: list[dict[str, Any]]) -> None:
+    """CollapseError naming --phi-j unless 0 < phi_j < the packing limit of every dimension in ``rows``."""
+    for dimension in sorted({row_dimension(row) for row in rows}, reverse=True):
+        limit = PHI_J_LIMIT.get(dimension, PHI_MAX)
+        if not 0.0 < phi_j < limit:
+            what = "spheres (dim 3)" if dimension == 3 else f"disks (dim {dimension})"
+            raise CollapseError(f"--phi-j: must be in (0, {limit}) for {what} (got {phi_j})")
+
+
 @dataclass
 class AnalysisOptions:
     """Choices of ``analyze_table``.
 
     Attributes:
-        phi_j: jamming density (held fixed, or the start of its fit with ``fit_phi_j``).
+        phi_j: jamming density (held fixed, or the start of its fit with ``fit_phi_j``); the default is the 3D
+            one, DEFAULT_PHI_J[3] (``default_phi_j`` gives a table's).
         fit_phi_j: fit phi_J with the exponents in the nominal fit.
         bootstrap, seed, resample: bootstrap resamples, their seed, and what is resampled (``fit_collapse``).
         systematics: refit the variants of ``analysis.systematics`` for the systematic errors.
@@ -146,6 +178,7 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
     reason.
     """
     rows = combine_runs(read_table(table))  # once here; scaling_data passes combined rows through
+    check_phi_j(options.phi_j, rows)
     results: list[dict[str, Any]] = []
     errors: list[str] = []
     systematics: dict[str, list[dict[str, Any]]] = {}

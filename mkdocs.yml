@@ -58,6 +58,7 @@ plugins:
   - mkdocs-jupyter:
       execute: false  # the notebook is stored executed; CI runs it in tests/test_tutorial.py
       include_source: true
+      include: ["*.ipynb"]  # not the analysis scripts beside some results
   - mkdocstrings:
       handlers:
         python:

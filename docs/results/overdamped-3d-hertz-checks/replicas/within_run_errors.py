@@ -1,0 +1,179 @@
+"""Do the runs' own time series see the scatter between independent runs of phi = 0.652, gamma = 1e-3?
+
+Three independent runs of this point scatter about twice as much as the errors they state (../README.md,
+"Independent runs"). If part of the variance of a run's mean sits in a mode slower than its error estimator sees,
+estimators with another reach may show it. For S, P_zz and T over each run's production this prints the stated
+error (sigma sqrt(tau / n), tau from emcee's integrated_time with Sokal's window c = 5: jamrheo.statistics), and
+beside it, as ratios to it:
+
+- ``pymbar``: sigma sqrt(g / n) with g the statistical inefficiency of pymbar.timeseries (Chodera's estimator,
+  which sums the autocorrelation function up to its first zero crossing instead of a window in tau);
+- ``batch 5``, ``batch 10``: the standard error of the means of 5 or 10 equal consecutive batches (batch means:
+  blind to nothing slower than a batch, but each is only 4 or 9 degrees of freedom, so a ratio scatters by about
+  35% or 24% for one run);
+- ``blocking``: the blocking estimate (Flyvbjerg-Petersen) at its last level, jamrheo's convergence test.
+
+It also writes the comparison between the runs (``between_runs.csv``): per observable, ξ included, the weighted
+mean, chi^2 about it with its p-value, and the runs' standard deviation over their mean stated error, of all the
+runs and of the reference-step runs alone; and each other run against the reference runs' mean
+(``against_reference.csv``: ratio and z).
+
+Usage, from the repository root (reads the committed timeseries.h5 and summary.json of each finished run, writes
+the three CSV files beside this file and prints them):
+
+    python docs/results/overdamped-3d-hertz-checks/replicas/within_run_errors.py
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+from pymbar import timeseries
+from scipy import stats
+
+from jamrheo import io
+from jamrheo.statistics import blocking_estimate, integrated_autocorrelation_time
+
+HERE = Path(__file__).resolve().parent
+#: where the finished runs of the point are, and how each is named: seed 1 at the reference step (time-step/),
+#: seed 1 under the overlap rule (the preset's; independent of the first after its switch at strain 1, since
+#: branches at another step separate within a strain of about 0.05: ../step-bias/), seeds 2 and 3 at the reference
+#: step (replicas/) and under the overlap rule (../overlap-replicas/, once run)
+WORKSPACES = {
+    "time-step": HERE.parent / "time-step" / "workspace" / "workspace",
+    "preset": HERE.parents[1] / "overdamped-3d-hertz" / "workspace" / "workspace",
+    "replicas": HERE / "workspace" / "workspace",
+    "overlap-replicas": HERE.parent / "overlap-replicas" / "workspace" / "workspace",
+}
+OBSERVABLES = ("shear_stress", "pressure_zz", "temperature", "correlation_length")
+#: the production series the within-run estimates read, one group per run (committed; the stores' timeseries.h5
+#: are not)
+PRODUCTION_FILE = HERE / "production_series.h5"
+SERIES = OBSERVABLES[:3]
+
+
+def finished_runs() -> list[tuple[str, Path]]:
+    """(label, job folder) of every finished run of phi = 0.652, gamma = 1e-3 (N = 500, overdamped Hertz)."""
+    found = []
+    for place, workspace in WORKSPACES.items():
+        for job in sorted(workspace.iterdir()) if workspace.is_dir() else []:
+            point = json.loads((job / "signac_statepoint.json").read_text())
+            if point.get("phi") != 0.652 or point.get("rate") != 1e-3 or not (job / "summary.json").exists():
+                continue
+            rule = "overlap rule" if point.get("dt_rule") == "overlap" else "reference step"
+            found.append((f"seed {point['seed']}, {rule} ({place})", job))
+    return found
+
+
+def between_runs(summaries: dict[str, dict[str, float]], group: str) -> list[dict[str, Any]]:
+    """Per observable: the error-weighted mean of the runs, chi^2 about it and its p-value (runs - 1 degrees of
+    freedom, scipy), and the runs' standard deviation over their mean stated error."""
+    rows = []
+    for name in OBSERVABLES:
+        values = np.array([summary[name] for summary in summaries.values()])
+        errors = np.array([summary[f"{name}_err"] for summary in summaries.values()])
+        weights = errors**-2.0
+        mean = float(np.sum(weights * values) / np.sum(weights))
+        chi2 = float(np.sum(((values - mean) / errors) ** 2))
+        rows.append({"runs": group, "observable": name, "n_runs": values.size, "weighted_mean": mean,
+                     "weighted_mean_err": float(np.sum(weights) ** -0.5), "chi2": chi2,
+                     "p_value": float(stats.chi2.sf(chi2, values.size - 1)),
+                     "scatter_over_error": float(values.std(ddof=1) / errors.mean())})
+    return rows
+
+
+def against(summary: dict[str, float], reference: list[dict[str, Any]], label: str) -> list[dict[str, Any]]:
+    """Per observable: one run over the weighted mean of ``reference`` (rows of ``between_runs``), with the error
+    of the ratio and z = (run - mean) / sqrt(err_run^2 + err_mean^2)."""
+    rows = []
+    for row in reference:
+        name, mean, mean_err = row["observable"], row["weighted_mean"], row["weighted_mean_err"]
+        value, error = summary[name], summary[f"{name}_err"]
+        ratio = value / mean
+        rows.append({"run": label, "observable": name, "over_reference_mean": ratio,
+                     "over_reference_mean_err": ratio * float(np.hypot(error / value, mean_err / mean)),
+                     "z": (value - mean) / float(np.hypot(error, mean_err))})
+    return rows
+
+
+def production_series(runs: list[tuple[str, Path]]) -> dict[str, dict[str, np.ndarray]]:
+    """S, P_zz and T over each run's production: from the runs' timeseries.h5 where they are (the stores keep
+    them out of git), saved then to PRODUCTION_FILE, which is committed; else from PRODUCTION_FILE."""
+    kept: dict[str, dict[str, np.ndarray]] = {}
+    if PRODUCTION_FILE.exists():
+        with h5py.File(PRODUCTION_FILE, "r") as handle:
+            kept = {label: {name: group[name][()] for name in SERIES} for label, group in handle.items()}
+    found = False
+    for label, job in runs:
+        if not (job / "timeseries.h5").exists():
+            continue
+        found = True
+        summary = json.loads((job / "summary.json").read_text())
+        with h5py.File(job / "timeseries.h5", "r") as handle:
+            strain = handle["strain"][()]
+            production = strain >= strain[-1] - summary["production_strain"] - 1e-9
+            kept[label] = {name: handle[name][()][production] for name in SERIES}
+    if found:
+        with io.atomic_path(PRODUCTION_FILE) as temporary, h5py.File(temporary, "w") as handle:
+            for label, series in kept.items():
+                group = handle.create_group(label)
+                for name, values in series.items():
+                    group.create_dataset(name, data=values, compression="gzip", shuffle=True)
+    return kept
+
+
+def batch_error(values: np.ndarray, batches: int) -> float:
+    length = values.size // batches
+    means = values[: length * batches].reshape(batches, length).mean(axis=1)
+    return float(means.std(ddof=1) / np.sqrt(batches))
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    with io.atomic_path(path) as temporary, open(temporary, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({key: f"{value:.4g}" if isinstance(value, float) else value for key, value in row.items()})
+    print(path.read_text())
+
+
+def main() -> int:
+    runs = finished_runs()
+    if len(runs) < 2:
+        print("fewer than two finished runs found", file=sys.stderr)
+        return 1
+    within = []
+    productions = production_series(runs)
+    for label, job in runs:
+        summary = json.loads((job / "summary.json").read_text())
+        if label not in productions:
+            continue
+        for name, values in productions[label].items():
+            tau = integrated_autocorrelation_time(values)
+            stated = float(values.std(ddof=1) * np.sqrt(tau / values.size))
+            inefficiency = float(timeseries.statistical_inefficiency(values))
+            within.append({
+                "run": label, "observable": name, "mean": float(values.mean()), "stated_error": stated,
+                "summary_error": summary[f"{name}_err"], "n_over_tau": values.size / tau,
+                "pymbar": float(values.std(ddof=1) * np.sqrt(inefficiency / values.size)) / stated,
+                "batch_5": batch_error(values, 5) / stated, "batch_10": batch_error(values, 10) / stated,
+                "blocking": blocking_estimate(values).error / stated,
+            })
+    write_csv(HERE / "within_run_errors.csv", within)
+    summaries = {label: json.loads((job / "summary.json").read_text()) for label, job in runs}
+    reference = {label: summary for label, summary in summaries.items() if "reference step" in label}
+    reference_rows = between_runs(reference, "reference step")
+    write_csv(HERE / "between_runs.csv", between_runs(summaries, "all") + reference_rows)
+    write_csv(HERE / "against_reference.csv", [row for label, summary in summaries.items() if label not in reference
+                                               for row in against(summary, reference_rows, label)])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,16 +1,17 @@
-"""Do the runs' own time series see the scatter between independent runs of phi = 0.652, gamma = 1e-3?
+"""The runs of phi = 0.652, gamma = 1e-3 (overdamped Hertz, N = 500) against each other and against their errors.
 
-Three independent runs of this point scatter about twice as much as the errors they state (../README.md,
-"Independent runs"). If part of the variance of a run's mean sits in a mode slower than its error estimator sees,
-estimators with another reach may show it. For S, P_zz and T over each run's production this prints the stated
-error (sigma sqrt(tau / n), tau from emcee's integrated_time with Sokal's window c = 5: jamrheo.statistics), and
-beside it, as ratios to it:
+Four runs of this point, three at the reference step and one under the overlap rule, do not agree within the
+errors they state (../README.md, "Independent runs"). Is each stated error what other estimators of the same
+series give? If part of the variance of a run's mean sat in a mode slower than its error estimator sees, but
+within the run, estimators with another reach would show it (none sees a mode slower than the run itself). For
+S, P_zz and T over each run's production this prints the stated error (sigma sqrt(tau / n), tau from emcee's
+integrated_time with Sokal's window c = 5: jamrheo.statistics), and beside it, as ratios to it:
 
 - ``pymbar``: sigma sqrt(g / n) with g the statistical inefficiency of pymbar.timeseries (Chodera's estimator,
   which sums the autocorrelation function up to its first zero crossing instead of a window in tau);
 - ``batch 5``, ``batch 10``: the standard error of the means of 5 or 10 equal consecutive batches (batch means:
-  blind to nothing slower than a batch, but each is only 4 or 9 degrees of freedom, so a ratio scatters by about
-  35% or 24% for one run);
+  they see every mode up to the batch length, but each has only 4 or 9 degrees of freedom, so a ratio
+  scatters by about 35% or 24% for one run);
 - ``blocking``: the blocking estimate (Flyvbjerg-Petersen) at its last level, jamrheo's convergence test.
 
 It also writes the comparison between the runs (``between_runs.csv``): per observable, ξ included, the weighted
@@ -42,8 +43,8 @@ from jamrheo.statistics import blocking_estimate, integrated_autocorrelation_tim
 
 HERE = Path(__file__).resolve().parent
 #: where the finished runs of the point are, and how each is named: seed 1 at the reference step (time-step/),
-#: seed 1 under the overlap rule (the preset's; independent of the first after its switch at strain 1, since
-#: branches at another step separate within a strain of about 0.05: ../step-bias/), seeds 2 and 3 at the reference
+#: seed 1 under the overlap rule (the preset's; independent of the first after its switch at strain 1, since the
+#: two differ by 1% in S at strain 1.08: ../README.md), seeds 2 and 3 at the reference
 #: step (replicas/) and under the overlap rule (../overlap-replicas/, once run)
 WORKSPACES = {
     "time-step": HERE.parent / "time-step" / "workspace" / "workspace",
@@ -102,13 +103,21 @@ def against(summary: dict[str, float], reference: list[dict[str, Any]], label: s
     return rows
 
 
+def same_series(first: dict[str, dict[str, np.ndarray]], second: dict[str, dict[str, np.ndarray]]) -> bool:
+    return first.keys() == second.keys() and all(
+        first[label].keys() == second[label].keys()
+        and all(np.array_equal(first[label][name], second[label][name]) for name in first[label])
+        for label in first)
+
+
 def production_series(runs: list[tuple[str, Path]]) -> dict[str, dict[str, np.ndarray]]:
     """S, P_zz and T over each run's production: from the runs' timeseries.h5 where they are (the stores keep
-    them out of git), saved then to PRODUCTION_FILE, which is committed; else from PRODUCTION_FILE."""
-    kept: dict[str, dict[str, np.ndarray]] = {}
+    them out of git), saved then to PRODUCTION_FILE (committed) when they differ from it; else from it."""
+    saved: dict[str, dict[str, np.ndarray]] = {}
     if PRODUCTION_FILE.exists():
         with h5py.File(PRODUCTION_FILE, "r") as handle:
-            kept = {label: {name: group[name][()] for name in SERIES} for label, group in handle.items()}
+            saved = {label: {name: group[name][()] for name in SERIES} for label, group in handle.items()}
+    kept = {label: dict(series) for label, series in saved.items()}
     found = False
     for label, job in runs:
         if not (job / "timeseries.h5").exists():
@@ -116,10 +125,9 @@ def production_series(runs: list[tuple[str, Path]]) -> dict[str, dict[str, np.nd
         found = True
         summary = json.loads((job / "summary.json").read_text())
         with h5py.File(job / "timeseries.h5", "r") as handle:
-            strain = handle["strain"][()]
-            production = strain >= strain[-1] - summary["production_strain"] - 1e-9
-            kept[label] = {name: handle[name][()][production] for name in SERIES}
-    if found:
+            # the production is the run's last n_samples samples (the transient's come first)
+            kept[label] = {name: handle[name][()][-int(summary["n_samples"]):] for name in SERIES}
+    if found and not same_series(kept, saved):
         with io.atomic_path(PRODUCTION_FILE) as temporary, h5py.File(temporary, "w") as handle:
             for label, series in kept.items():
                 group = handle.create_group(label)

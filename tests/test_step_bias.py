@@ -217,15 +217,22 @@ def test_a_resume_computes_new_branches_as_the_branch_point_was_computed(tmp_pat
     with monkeypatch.context() as patch:
         patch.setattr(step_bias_module, "available_cores", lambda: 1)
         refused(RunConfig(**DENSE), r"^threads: .* and this process may use 1 .* resume where 2 are")
-    # a folder from before the way was recorded: its finished branches' way is kept
+    # a folder from before the way was recorded: its finished branches' thread count is kept, and a new branch is
+    # stored with the storage order the configuration gives
     inputs = out / "step_bias_inputs.json"
     inputs.write_text(json.dumps({key: value for key, value in json.loads(inputs.read_text()).items()
                                   if key != "computed_as"}))
+    for path in out.glob("branch-*.h5"):
+        with h5py.File(path, "r+") as handle:
+            del handle.attrs["sort_every"]
     refused(RunConfig(**DENSE, threads=1), r"^threads: .* on 2 thread\(s\) with sort_every 0")
+    branch_time_steps(RunConfig(**DENSE), [0.5, 1.0, 2.0, 4.0], SPAN, out, EVERY, progress=False)
+    with h5py.File(out / "branch-4.h5", "r") as handle:
+        assert (int(handle.attrs["threads"]), int(handle.attrs["sort_every"])) == (2, 0)
     # a finished branch computed another way (left by a resume before the way was kept) is refused, not mixed in
     with h5py.File(out / "branch-1.h5", "r+") as handle:
         handle.attrs["threads"] = 1
-    refused(threaded, r"^threads: .*branch-1.h5 ran on 1 thread\(s\) with sort_every 0, the check in its folder on 2")
+    refused(threaded, r"^threads: .*branch-1.h5 ran on 1 thread\(s\), the check in its folder on 2 thread\(s\)")
 
 
 def test_the_command_prints_the_table_and_refuses_bad_factors_in_one_line(tmp_path, capsys):

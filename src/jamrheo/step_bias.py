@@ -217,7 +217,7 @@ def _branch_file(out: Path, factor: float) -> Path:
 @dataclass(frozen=True)
 class BranchComputation:
     """How every branch of a check is computed: ``threads`` and storage order ``sort_every`` (``ShearSimulation``);
-    ``sort_every`` None for branch files written before it was recorded."""
+    ``sort_every`` None as read from a branch file written before it was recorded."""
 
     threads: int
     sort_every: int | None
@@ -354,6 +354,9 @@ def _kept_computation(config: RunConfig, recorded: dict[str, Any] | None, out: P
         kept = _branch_computation_of(finished[0])
     else:
         return _new_computation(config)
+    if kept.sort_every is None:  # branch files from before it was kept ran with the order their config gave
+        automatic = config.sort_every if config.sort_every is not None else default_sort_every(config.n)
+        kept = BranchComputation(kept.threads, automatic)
     source = f"the check in {out} computes its branches on {kept.describe()} (one trajectory needs one way)"
     if config.threads is not None and config.threads != kept.threads:
         raise StepBiasError(f"threads: {source}; give threads {kept.threads}, or leave it out, or empty the folder")

@@ -105,7 +105,7 @@ class AnalysisOptions:
             ``phi_j_fit``: the jamming density each observable prefers.
     """
 
-    phi_j: float = 0.646
+    phi_j: float = DEFAULT_PHI_J[3]
     fit_phi_j: bool = False
     bootstrap: int = 100
     seed: int = 0

@@ -393,7 +393,6 @@ _STEP_BIAS_FLAGS = {"factors": "--factors", "branch_strain": "--branch-strain", 
 def _step_bias(arguments: argparse.Namespace) -> int:
     from fractions import Fraction
 
-    from jamrheo.run import CheckpointError
     from jamrheo.step_bias import COMPARED, StepBiasError, branch_time_steps, write_step_bias
 
     config = _run_config(arguments)
@@ -414,7 +413,7 @@ def _step_bias(arguments: argparse.Namespace) -> int:
         message = f"{_STEP_BIAS_FLAGS.get(parameter, parameter)}:{rest}"
         print(f"jamrheo: error: {message}", file=sys.stderr)
         return 2
-    except (CheckpointError, OSError, KeyError) as error:  # a damaged start.h5 or branch file in --out
+    except (OSError, KeyError) as error:  # a damaged branch file in --out (branch_time_steps names a damaged start.h5)
         print(f"jamrheo: error: --out: a file of the check there is unreadable ({type(error).__name__}: {error}); "
               "empty the folder to start again", file=sys.stderr)
         return 2

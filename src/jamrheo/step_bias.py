@@ -238,12 +238,17 @@ def _save_branch(path: Path, branch: StepBranch, start_step: int, computation: B
                              "threads": computation.threads, "sort_every": computation.sort_every})
 
 
+def _computation_in(handle: Any) -> BranchComputation:
+    """The BranchComputation an open branch file records."""
+    sort_every = int(handle.attrs["sort_every"]) if "sort_every" in handle.attrs else None
+    return BranchComputation(int(handle.attrs["threads"]), sort_every)
+
+
 def _branch_computation_of(path: Path) -> BranchComputation:
     import h5py
 
     with h5py.File(path, "r") as handle:
-        sort_every = int(handle.attrs["sort_every"]) if "sort_every" in handle.attrs else None
-        return BranchComputation(int(handle.attrs["threads"]), sort_every)
+        return _computation_in(handle)
 
 
 def _load_branch(path: Path, start_step: int, factor: float, computation: BranchComputation) -> StepBranch:
@@ -251,11 +256,12 @@ def _load_branch(path: Path, start_step: int, factor: float, computation: Branch
     ``start_step`` computed as ``computation``."""
     import h5py
 
-    stored = _branch_computation_of(path)
-    if stored.threads != computation.threads or stored.sort_every not in (None, computation.sort_every):
-        raise StepBiasError(f"threads: {path} ran on {stored.describe()}, the check in its folder on "
-                            f"{computation.describe()}: one trajectory needs one way of computing; empty the folder")
     with h5py.File(path, "r") as handle:
+        stored = _computation_in(handle)
+        if stored.threads != computation.threads or stored.sort_every not in (None, computation.sort_every):
+            raise StepBiasError(f"threads: {path} ran on {stored.describe()}, the check in its folder on "
+                                f"{computation.describe()}: one trajectory needs one way of computing; empty the "
+                                "folder")
         if not math.isclose(float(handle.attrs["factor"]), factor, rel_tol=1e-9):
             raise StepBiasError(f"factors: {path} holds the branch at {float(handle.attrs['factor']):.10g} x the "
                                 f"step, not {factor:.10g}; give that factor or another folder")
@@ -329,6 +335,11 @@ def _compute_as(simulation: Any, computation: BranchComputation) -> None:
         simulation.sort_every = computation.sort_every
 
 
+def _configured_sort_every(config: RunConfig) -> int:
+    """The storage order a simulation of ``config`` gets (``ShearSimulation``'s default when it sets none)."""
+    return config.sort_every if config.sort_every is not None else default_sort_every(config.n)
+
+
 def _new_computation(config: RunConfig) -> BranchComputation:
     """As a run of ``config`` would compute here: one thread below 2000 particles (bit for bit deterministic), else
     all cores; the configured or the automatic storage order."""
@@ -339,8 +350,7 @@ def _new_computation(config: RunConfig) -> BranchComputation:
             check_sort_every(config.sort_every)
     except ValueError as error:
         raise StepBiasError(str(error)) from None
-    sort_every = config.sort_every if config.sort_every is not None else default_sort_every(config.n)
-    return BranchComputation(threads, sort_every)
+    return BranchComputation(threads, _configured_sort_every(config))
 
 
 def _kept_computation(config: RunConfig, recorded: dict[str, Any] | None, out: Path) -> BranchComputation:
@@ -355,12 +365,11 @@ def _kept_computation(config: RunConfig, recorded: dict[str, Any] | None, out: P
     else:
         return _new_computation(config)
     if kept.sort_every is None:  # branch files from before it was kept ran with the order their config gave
-        automatic = config.sort_every if config.sort_every is not None else default_sort_every(config.n)
-        kept = BranchComputation(kept.threads, automatic)
+        kept = BranchComputation(kept.threads, _configured_sort_every(config))
     source = f"the check in {out} computes its branches on {kept.describe()} (one trajectory needs one way)"
     if config.threads is not None and config.threads != kept.threads:
         raise StepBiasError(f"threads: {source}; give threads {kept.threads}, or leave it out, or empty the folder")
-    if config.sort_every is not None and kept.sort_every is not None and config.sort_every != kept.sort_every:
+    if config.sort_every is not None and config.sort_every != kept.sort_every:
         raise StepBiasError(f"sort_every: {source}; give sort_every {kept.sort_every}, or leave it out, or empty "
                             "the folder")
     if kept.threads > available_cores():

@@ -196,7 +196,8 @@ def test_the_figures_get_the_guides_of_their_dynamics_and_only_3d_inertial_meets
 
     table = tmp_path / "results.csv"
     write_synthetic_table(table, **{"inputs.dynamics": dynamics, "inputs.dim": dim})
-    payload = analyze_table(table, tmp_path, AnalysisOptions(bootstrap=0, systematics=False, phi_j_fit=False))
+    # the synthetic data jam at PHI_J whatever dimension they are labelled with
+    payload = analyze_table(table, tmp_path, AnalysisOptions(PHI_J, bootstrap=0, systematics=False, phi_j_fit=False))
     assert all(math.isnan(row["paper_a"]) and (row["dynamics"], row["dim"]) == (dynamics, dim)
                for row in payload["exponents"])
     assert not compared_with_table_i(payload["exponents"])
@@ -236,9 +237,9 @@ def test_a_model_whose_rows_mix_dynamics_is_reported_and_the_others_are_analysed
 
 
 def test_a_2d_table_is_collapsed_about_the_2d_jamming_density_unless_told_otherwise(tmp_path):
-    """Without --phi-j a 2D table is analysed about Olsson and Teitel's rho_c = 0.8415 (Hatano's 0.646 would put
-    every disk density on one branch); a jamming density beyond the packing limit of the table's dimension is
-    refused in one line naming --phi-j."""
+    """Without --phi-j (from the CLI, or AnalysisOptions' default in the API) a 2D table is analysed about Olsson
+    and Teitel's rho_c = 0.8415 (Hatano's 0.646 would put every disk density on one branch); a jamming density
+    beyond the packing limit of the table's dimension is refused in one line naming --phi-j."""
     from jamrheo.analysis.analyze import DEFAULT_PHI_J, AnalysisOptions, analyze_table, default_phi_j
 
     disks, spheres = tmp_path / "disks" / "results.csv", tmp_path / "spheres" / "results.csv"
@@ -258,6 +259,8 @@ def test_a_2d_table_is_collapsed_about_the_2d_jamming_density_unless_told_otherw
     linear = fitted[("linear", "shear_stress")]
     assert linear["phi_j"] == pytest.approx(0.8415)
     assert (linear["a"], linear["b"]) == (pytest.approx(1.2, abs=0.1), pytest.approx(1.9, abs=0.2))
+    from_api = analyze_table(disks, tmp_path / "api", AnalysisOptions(bootstrap=0, systematics=False, phi_j_fit=False))
+    assert [row["phi_j"] for row in from_api["exponents"]] == pytest.approx([0.8415] * len(from_api["exponents"]))
     options = AnalysisOptions(phi_j=0.8, bootstrap=0, systematics=False, phi_j_fit=False)
     with pytest.raises(CollapseError, match=r"^--phi-j: must be in \(0, 0.74\) for spheres \(dim 3\) \(got 0.8\)"):
         analyze_table(spheres, tmp_path / "out", options)

@@ -358,7 +358,7 @@ def _finite_size(arguments: argparse.Namespace) -> int:
 
 
 def _analyze(arguments: argparse.Namespace, with_report: bool) -> int:
-    from jamrheo.analysis.analyze import AnalysisOptions, analyze_table, default_phi_j, format_table
+    from jamrheo.analysis.analyze import AnalysisOptions, analyze_table, format_table
     from jamrheo.analysis.collapse import CollapseError
     from jamrheo.campaign import CampaignError
 
@@ -367,8 +367,7 @@ def _analyze(arguments: argparse.Namespace, with_report: bool) -> int:
         return 2
     try:
         table, out = _analysis_paths(arguments)
-        phi_j = default_phi_j(table) if arguments.phi_j is None else arguments.phi_j
-        options = AnalysisOptions(phi_j, arguments.fit_phi_j, arguments.bootstrap, arguments.seed,
+        options = AnalysisOptions(arguments.phi_j, arguments.fit_phi_j, arguments.bootstrap, arguments.seed,
                                   systematics=not arguments.no_systematics, resample=arguments.resample,
                                   correction=arguments.correction, marked=arguments.marked)
         payload = analyze_table(table, out, options)

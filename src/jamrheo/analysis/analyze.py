@@ -76,7 +76,12 @@ PHI_J_LIMIT = {3: PHI_MAX, 2: PHI_MAX_2D}
 
 def default_phi_j(table: Path) -> float:
     """DEFAULT_PHI_J of the dimension of ``table``'s rows (the 3D one for a table of several dimensions)."""
-    dimensions = {row_dimension(row) for row in read_table(table)}
+    return rows_default_phi_j(read_table(table))
+
+
+def rows_default_phi_j(rows: list[dict[str, Any]]) -> float:
+    """DEFAULT_PHI_J of the dimension of ``rows`` (the 3D one for rows of several dimensions)."""
+    dimensions = {row_dimension(row) for row in rows}
     return DEFAULT_PHI_J.get(dimensions.pop(), DEFAULT_PHI_J[3]) if len(dimensions) == 1 else DEFAULT_PHI_J[3]
 
 
@@ -94,8 +99,8 @@ class AnalysisOptions:
     """Choices of ``analyze_table``.
 
     Attributes:
-        phi_j: jamming density (held fixed, or the start of its fit with ``fit_phi_j``); the default is the 3D
-            one, DEFAULT_PHI_J[3] (``default_phi_j`` gives a table's).
+        phi_j: jamming density (held fixed, or the start of its fit with ``fit_phi_j``); None (the default)
+            takes DEFAULT_PHI_J of the table's dimension: 0.646 for spheres, 0.8415 for disks.
         fit_phi_j: fit phi_J with the exponents in the nominal fit.
         bootstrap, seed, resample: bootstrap resamples, their seed, and what is resampled (``fit_collapse``).
         systematics: refit the variants of ``analysis.systematics`` for the systematic errors.
@@ -105,7 +110,7 @@ class AnalysisOptions:
             ``phi_j_fit``: the jamming density each observable prefers.
     """
 
-    phi_j: float = DEFAULT_PHI_J[3]
+    phi_j: float | None = None
     fit_phi_j: bool = False
     bootstrap: int = 100
     seed: int = 0
@@ -150,20 +155,21 @@ def _row(model: str, fit: CollapseFit, systematic: dict[str, float], system: tup
     }
 
 
-def _fitted_phi_j(raw: ScalingData, data: ScalingData, fit: CollapseFit, options: AnalysisOptions) -> dict[str, float]:
+def _fitted_phi_j(raw: ScalingData, data: ScalingData, fit: CollapseFit, phi_j: float,
+                  options: AnalysisOptions) -> dict[str, float]:
     """phi_J as this observable prefers it: the nominal fit's if it fitted phi_J, else a fit of its own."""
     if options.fit_phi_j:
         return {"phi_j_fit": fit.phi_j, "phi_j_fit_err": _or_nan(fit.phi_j_err)}
     if not options.phi_j_fit:
         return {}
     try:
-        free = fit_collapse(data, options.phi_j, True, options.bootstrap, options.seed, start=(fit.a, fit.b),
+        free = fit_collapse(data, phi_j, True, options.bootstrap, options.seed, start=(fit.a, fit.b),
                             resample=options.resample, correction=options.correction)
     except CollapseError:
         return {"phi_j_fit": math.nan, "phi_j_fit_err": math.nan, "phi_j_fit_sys": math.nan}
     result = {"phi_j_fit": free.phi_j, "phi_j_fit_err": _or_nan(free.phi_j_err)}
     if options.systematics:
-        variants = systematic_variants(raw, free, options.phi_j, True, options.correction, options.marked,
+        variants = systematic_variants(raw, free, phi_j, True, options.correction, options.marked,
                                        toggles=False)
         result["phi_j_fit_sys"] = variants.errors(free, phi_j_fitted=True)["phi_j_sys"]
     return result
@@ -178,7 +184,8 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
     reason.
     """
     rows = combine_runs(read_table(table))  # once here; scaling_data passes combined rows through
-    check_phi_j(options.phi_j, rows)
+    phi_j = rows_default_phi_j(rows) if options.phi_j is None else options.phi_j
+    check_phi_j(phi_j, rows)
     results: list[dict[str, Any]] = []
     errors: list[str] = []
     systematics: dict[str, list[dict[str, Any]]] = {}
@@ -193,7 +200,7 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
             errors.append(f"{model}: {error}")
             continue
         try:
-            mu_i[model] = fit_mu_i(mu_i_data(rows, model), options.phi_j).as_row()
+            mu_i[model] = fit_mu_i(mu_i_data(rows, model), phi_j).as_row()
         except CollapseError as error:
             errors.append(f"{model} mu(I): {error}")
         for observable in OBSERVABLES:
@@ -201,19 +208,19 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
             try:
                 raw = scaling_data(rows, model, observable)
                 data, listed = handle_marked(raw, options.marked)
-                fit = fit_collapse(data, options.phi_j, options.fit_phi_j, options.bootstrap, options.seed,
+                fit = fit_collapse(data, phi_j, options.fit_phi_j, options.bootstrap, options.seed,
                                    resample=options.resample, correction=options.correction)
             except CollapseError as error:
                 errors.append(f"{model} {observable}: {error}")
                 continue
             systematic: dict[str, float] = {}
             if options.systematics:
-                variants = systematic_variants(raw, fit, options.phi_j, options.fit_phi_j, options.correction,
+                variants = systematic_variants(raw, fit, phi_j, options.fit_phi_j, options.correction,
                                                options.marked)
                 systematic = variants.errors(fit, phi_j_fitted=options.fit_phi_j)
                 systematics[key] = [vars(variant) for variant in variants.variants]
             row = _row(model, fit, systematic, system)
-            row.update(_fitted_phi_j(raw, data, fit, options))
+            row.update(_fitted_phi_j(raw, data, fit, phi_j, options))
             row.update({"n_marked": len(listed), "marked_policy": options.marked})
             results.append(row)
             marked[key] = {"policy": options.marked, "points": listed}
@@ -228,7 +235,7 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
                                             "excluded": ot.excluded}
                     if options.systematics:
                         # "phi_J fixed at the start" holds the same phi_J in both forms' variants
-                        ot_errors, ot_variants = olsson_teitel_systematics(raw, ot, options.phi_j,
+                        ot_errors, ot_variants = olsson_teitel_systematics(raw, ot, phi_j,
                                                                            options.fit_phi_j, options.marked,
                                                                            correction=options.correction)
                         olsson_teitel[model].update(ot_errors)

@@ -16,8 +16,8 @@ integrated_time with Sokal's window c = 5: jamrheo.statistics), and beside it, a
 
 It also writes the comparison between the runs (``between_runs.csv``): per observable, ξ included, the weighted
 mean, chi^2 about it with its p-value, and the runs' standard deviation over their mean stated error, of all the
-runs and of the reference-step runs alone; and each other run against the reference runs' mean
-(``against_reference.csv``: ratio and z).
+runs, of the reference-step runs alone and of the overlap-rule runs alone (once there are two); and each other
+run against the reference runs' mean (``against_reference.csv``: ratio and z).
 
 Usage, from the repository root (reads the committed timeseries.h5 and summary.json of each finished run, writes
 the three CSV files beside this file and prints them):
@@ -45,13 +45,18 @@ HERE = Path(__file__).resolve().parent
 #: where the finished runs of the point are, and how each is named: seed 1 at the reference step (time-step/),
 #: seed 1 under the overlap rule (the preset's; independent of the first after its switch at strain 1, since the
 #: two differ by 1% in S at strain 1.08: ../README.md), seeds 2 and 3 at the reference
-#: step (replicas/) and under the overlap rule (../overlap-replicas/, once run)
+#: step (replicas/) and under the overlap rule (../overlap-replicas/), seed 4 at the rule's step throughout
+#: (../small-step/)
 WORKSPACES = {
     "time-step": HERE.parent / "time-step" / "workspace" / "workspace",
     "preset": HERE.parents[1] / "overdamped-3d-hertz" / "workspace" / "workspace",
     "replicas": HERE / "workspace" / "workspace",
     "overlap-replicas": HERE.parent / "overlap-replicas" / "workspace" / "workspace",
+    "small-step": HERE.parent / "small-step" / "workspace" / "workspace",
 }
+#: the reference step of overdamped Hertz, drag / k_eff / 20 with k_eff linearised at delta_ref = 0.01 d
+#: (docs/conventions.md); a reference-rule run with a smaller ``dt`` is named by its fixed step instead
+REFERENCE_STEP = 1.0 / (1.5e4 * 0.01**0.5 * 20)
 OBSERVABLES = ("shear_stress", "pressure_zz", "temperature", "correlation_length")
 #: the production series the within-run estimates read, one group per run (committed; the stores' timeseries.h5
 #: are not)
@@ -67,7 +72,12 @@ def finished_runs() -> list[tuple[str, Path]]:
             point = json.loads((job / "signac_statepoint.json").read_text())
             if point.get("phi") != 0.652 or point.get("rate") != 1e-3 or not (job / "summary.json").exists():
                 continue
-            rule = "overlap rule" if point.get("dt_rule") == "overlap" else "reference step"
+            if point.get("dt_rule") == "overlap":
+                rule = "overlap rule"
+            elif point["dt"] < 0.99 * REFERENCE_STEP:
+                rule = f"fixed step {point['dt']:.3g}"
+            else:
+                rule = "reference step"
             found.append((f"seed {point['seed']}, {rule} ({place})", job))
     return found
 
@@ -177,7 +187,9 @@ def main() -> int:
     summaries = {label: json.loads((job / "summary.json").read_text()) for label, job in runs}
     reference = {label: summary for label, summary in summaries.items() if "reference step" in label}
     reference_rows = between_runs(reference, "reference step")
-    write_csv(HERE / "between_runs.csv", between_runs(summaries, "all") + reference_rows)
+    rule = {label: summary for label, summary in summaries.items() if "overlap rule" in label}
+    rule_rows = between_runs(rule, "overlap rule") if len(rule) > 1 else []
+    write_csv(HERE / "between_runs.csv", between_runs(summaries, "all") + reference_rows + rule_rows)
     write_csv(HERE / "against_reference.csv", [row for label, summary in summaries.items() if label not in reference
                                                for row in against(summary, reference_rows, label)])
     return 0

@@ -137,8 +137,12 @@ def test_sweep_writes_results_skips_finished_points_and_runs_only_new_ones(tmp_p
     header = results[0].split(",")
     assert len(results) == 3
     for column in ("job_ids", "n_seeds", "shear_stress", "shear_stress_err", "shear_stress_marks", "pressure_zz",
-                   "temperature", "inputs.phi", "mu", "mu_err", "inertial_number"):
+                   "temperature", "inputs.phi", "mu", "mu_err", "mu_err_method", "friction", "inertial_number"):
         assert column in header
+    with open(tmp_path / "workspace" / "results.csv", newline="") as handle:
+        for row in csv.DictReader(handle):  # mu from each run's own series of S and P_zz
+            assert row["mu_err_method"] == "time series"
+            assert (float(row["mu"]), float(row["mu_err"])) == (float(row["friction"]), float(row["friction_err"]))
     runs = (tmp_path / "workspace" / "runs.csv").read_text().splitlines()
     assert len(runs) == 3 and runs[0].startswith("job_id,")
     pytest.importorskip("pyarrow")

@@ -6,6 +6,7 @@ from pydantic import ValidationError
 
 from jamrheo import RunConfig, simulate_state_point
 from jamrheo.run import TIMING_FIELDS, load_checkpoint
+from jamrheo.statistics import ratio_average
 
 BASE = dict(n=60, phi=0.62, rate=2e-2, strain=0.3, transient=0.1, seed=3, sample_every=20)
 
@@ -38,6 +39,12 @@ def test_a_reachable_target_stops_early_and_is_met():
     for name in ("shear_stress", "pressure_zz", "temperature"):
         assert summary[f"{name}_err"] <= 0.2 * summary[name]
         assert name not in summary["errors_unconverged"]
+    # mu = S / P_zz of the same production samples, its error from their covariance (statistics.ratio_average)
+    production = result.timeseries["step"] > config.transient_steps
+    friction = ratio_average(result.timeseries["shear_stress"][production],
+                             result.timeseries["pressure_zz"][production])
+    assert summary["friction"] == pytest.approx(summary["shear_stress"] / summary["pressure_zz"], rel=1e-12)
+    assert (summary["friction"], summary["friction_err"]) == (friction.mean, friction.error)
 
 
 def test_resume_in_the_middle_of_an_extension_is_bit_for_bit(tmp_path):

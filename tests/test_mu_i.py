@@ -90,6 +90,50 @@ def test_fit_recovers_the_local_rheology_within_its_errors(dynamics):
     assert fit.as_row()["dof"] == 21
 
 
+def correlated_rows(seed, correlation=0.9, relative_error=0.03):
+    """synthetic_rows' mu(I) with the noise of S and P_zz correlated as a run's are, and the measured friction
+    (its error that of S / P_zz with that correlation: mu r sqrt(2 (1 - correlation)))."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for row in synthetic_rows(seed, relative_error=relative_error):
+        shared, own = rng.standard_normal(2)
+        pressure = row["pressure_zz_err"] / relative_error
+        mu = row["shear_stress_err"] / row["pressure_zz_err"]
+        noisy_p = pressure * (1.0 + relative_error * shared)
+        noisy_s = mu * pressure * (1.0 + relative_error * (correlation * shared
+                                                            + math.sqrt(1.0 - correlation**2) * own))
+        rows.append({**row, "shear_stress": noisy_s, "pressure_zz": noisy_p, "friction": noisy_s / noisy_p,
+                     "friction_err": mu * relative_error * math.sqrt(2.0 * (1.0 - correlation))})
+    return rows
+
+
+def test_a_measured_friction_error_is_taken_and_its_fit_is_calibrated():
+    """Rows with ``friction`` (a run's mu with the covariance of S and P_zz in its error) give mu and mu_err from it
+    (mu_err_method "time series"); rows without it keep the uncorrelated bound. On correlated noise the fit with
+    the measured errors has calibrated pulls and a reduced chi^2 near 1, where the bound's is far below 1."""
+    rows = correlated_rows(seed=5)
+    measured, bound = add_mu_i_columns([rows[0], {k: v for k, v in rows[0].items() if k != "friction"}])
+    assert (measured["mu"], measured["mu_err"]) == (rows[0]["friction"], rows[0]["friction_err"])
+    assert (measured["mu_err_method"], bound["mu_err_method"]) == ("time series", "uncorrelated bound")
+    assert bound["mu_err"] > 2.0 * measured["mu_err"]
+    data = mu_i_data(rows, "linear")
+    # the relative errors are taken against the noisy values (3% noise), which moves the implied rho by ~0.02
+    assert data.error_correlation is not None and np.allclose(data.error_correlation, 0.9, atol=0.03)
+    pulls, chi2_measured, chi2_bound = [], [], []
+    for seed in range(30):
+        rows = correlated_rows(seed=200 + seed)
+        fit = fit_mu_i(mu_i_data(rows, "linear"), phi_j=PHI_J)
+        pulls.append([(fit.mu1 - MU1) / fit.mu1_err, (fit.mu2 - MU2) / fit.mu2_err, (fit.i0 - I0) / fit.i0_err])
+        chi2_measured.append(fit.chi2_red)
+        without = [{k: v for k, v in row.items() if not k.startswith("friction")} for row in rows]
+        chi2_bound.append(fit_mu_i(mu_i_data(without, "linear"), phi_j=PHI_J).chi2_red)
+    mean_square = np.mean(np.square(pulls), axis=0)
+    assert np.all((mean_square > 0.4) & (mean_square < 2.0)), mean_square
+    # 30 fits of 21 dof: the mean reduced chi^2 is 1 within ~0.06 (1 sigma); the bound inflates mu_err ~2.2x
+    assert 0.8 < np.mean(chi2_measured) < 1.25
+    assert np.mean(chi2_bound) < 0.4
+
+
 def test_fit_errors_are_calibrated_over_trials():
     pulls = []
     for seed in range(30):

@@ -115,3 +115,35 @@ def test_chi2_of_seeds_is_calibrated_with_unequal_errors():
         flagged = [not combine_seeds(rng.standard_normal(sigmas.size) * sigmas, sigmas).consistent
                    for _ in range(2000)]
         assert 5 <= sum(flagged) <= 40  # 1% of consistent sets: 20 +- 4.5
+
+
+def test_the_error_of_a_ratio_of_correlated_series_is_what_repeated_runs_scatter():
+    """mean(a) / mean(b) of two series that fluctuate together (as S and P_zz do): ratio_average's error matches
+    the scatter of the ratio over independent series, and is far below the error of the two means propagated as
+    if independent. Tolerance: 40 trials estimate the scatter to ~11% (1 sigma), the mean error to a few %."""
+    from jamrheo.statistics import ratio_average, time_average
+
+    ratio, relative, n = 0.2, 0.3, 20000
+    estimates, errors, independent = [], [], []
+    for seed in range(40):
+        shared = ar1_series(n, 0.95, seed)  # the common fluctuation of the contact network
+        own = ar1_series(n, 0.95, 1000 + seed)
+        b = 1.0 + relative * shared
+        a = ratio * (1.0 + relative * (0.95 * shared + np.sqrt(1.0 - 0.95**2) * own))
+        average = ratio_average(a, b)
+        estimates.append(average.mean)
+        errors.append(average.error)
+        mean_a, mean_b = time_average(a), time_average(b)
+        independent.append(average.mean * np.hypot(mean_a.error / mean_a.mean, mean_b.error / mean_b.mean))
+    scatter = np.std(estimates, ddof=1)
+    assert np.mean(estimates) == pytest.approx(ratio, abs=3 * scatter / np.sqrt(40))
+    assert np.mean(errors) == pytest.approx(scatter, rel=0.3)
+    assert np.mean(independent) > 3.0 * np.mean(errors)  # sqrt(2 / (2 (1 - 0.95))) = 4.5x here
+
+
+def test_a_ratio_over_a_series_without_a_positive_mean_has_no_error():
+    from jamrheo.statistics import ratio_average
+
+    assert np.isnan(ratio_average(np.ones(10), np.zeros(10)).error)
+    with pytest.raises(ValueError, match="differ in shape"):
+        ratio_average(np.ones(10), np.ones(9))

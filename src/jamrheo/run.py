@@ -37,7 +37,7 @@ from jamrheo.engine import (
     relax_overlaps,
 )
 from jamrheo.kernels.velocity_correlation import accumulate_transverse_correlation
-from jamrheo.statistics import detect_stationarity, time_average
+from jamrheo.statistics import detect_stationarity, ratio_average, time_average
 from jamrheo.time_step import OverlapTimeStep, exceeded_fraction, overlap_time_step, production_config, rule_changed
 
 #: Particle-steps per compiled call: about a second of work, so the bar moves and checkpoints are timely.
@@ -112,6 +112,9 @@ MAX_EXTENSION_FACTOR = 4.0
 def summarise(series: dict[str, NDArray], production: NDArray[np.bool_], config: RunConfig) -> dict[str, Any]:
     """Averages with errors over the production samples, and the stationarity check of the whole run.
 
+    Besides the series' means: ``friction``, mu = S / P_zz, with the error of the ratio from the two series sampled
+    together (``statistics.ratio_average``: their covariance included), which ``analysis.mu_i`` takes for mu.
+
     ``series`` holds every sample of the run (transient included, as in ``timeseries.h5``), ``production``
     marks the samples averaged over.
     """
@@ -127,6 +130,11 @@ def summarise(series: dict[str, NDArray], production: NDArray[np.bool_], config:
             summary[f"{name}_correlation_strain"] = average.tau * strain_per_sample
         if not average.converged:
             unconverged.append(name)
+    friction = ratio_average(series["shear_stress"][production], series["pressure_zz"][production])
+    summary["friction"] = friction.mean
+    summary["friction_err"] = friction.error
+    if not friction.converged:
+        unconverged.append("friction")
     summary["elastic_energy_per_particle"] = summary["elastic_energy"] / config.n
     summary["errors_unconverged"] = unconverged
     summary["max_overlap"] = float(np.max(series["max_overlap"][production]))

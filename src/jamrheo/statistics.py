@@ -155,6 +155,30 @@ def time_average(series: ArrayLike) -> TimeAverage:
     return TimeAverage(blocking.mean, error, tau, data.size, blocking.error, converged)
 
 
+def ratio_average(numerator: ArrayLike, denominator: ArrayLike) -> TimeAverage:
+    """The ratio of the means of two correlated series sampled together, mean(a) / mean(b), with its error.
+
+    The error is that of the mean of the linearised series (a_t - r b_t) / mean(b), r = mean(a) / mean(b) (the
+    delta method applied sample by sample): its fluctuations carry the covariance of a and b at every lag, which
+    the errors of the two means alone cannot. Estimated by ``time_average`` (so ``tau``, ``blocking_error`` and
+    ``converged`` are those of the linearised series). Why it matters: the shear stress and P_zz are virial sums
+    over the same contacts and fluctuate together (measured correlation 0.7-0.95 near phi_J), so propagating their
+    two errors as independent overstates the error of mu = S / P_zz 2.4-14x (docs/analysis.md, mu(I)). Error NaN
+    when mean(b) is not positive.
+    """
+    a = np.asarray(numerator, dtype=np.float64)
+    b = np.asarray(denominator, dtype=np.float64)
+    if a.shape != b.shape:
+        raise ValueError(f"series: numerator and denominator differ in shape ({a.shape}, {b.shape})")
+    scale = float(np.mean(b))
+    if not scale > 0.0:
+        return TimeAverage(math.nan, math.nan, math.nan, a.size, math.nan, False)
+    ratio = float(np.mean(a)) / scale
+    linearised = time_average((a - ratio * b) / scale)
+    return TimeAverage(ratio, linearised.error, linearised.tau, linearised.n_samples, linearised.blocking_error,
+                       linearised.converged)
+
+
 @dataclass(frozen=True)
 class StationarityCheck:
     """Where a series (transient included) becomes stationary, against where the run started averaging.

@@ -18,11 +18,14 @@ masses M, and the damping zeta; S = -P_yz > 0 the shear stress, P_zz the normal 
 In 3D the dimensionless numbers use the 3D stress (force per area); for 2D disks (``--dim 2``) pass the areal
 ``density`` (mass per area) and the 2D stresses (force per length): I keeps its form.
 
-Errors. From the errors of S and P_zz only (gamma, d, rho and zeta_b are exact): the tables carry no covariance
-of S and P_zz, and it is taken as zero. Both are virial averages of the same contacts and fluctuate together
-(positively correlated), so the error of mu = S / P_zz computed this way, mu sqrt((dS/S)^2 + (dP/P)^2), is an
-upper bound of the true one (conservative), and a reduced chi^2 somewhat below 1 is what to expect. I depends on
-P_zz alone: dI / I = dP / (2 P); dJ / J = dP / P.
+Errors (gamma, d, rho and zeta_b are exact). S and P_zz are virial averages of the same contacts and fluctuate
+together, so the error of mu = S / P_zz needs their covariance. Runs measure it: their summaries hold
+``friction``, mu with the error of the ratio of the two series sampled together (``statistics.ratio_average``),
+combined over seeds like any observable, and a row that has it takes mu and mu_err from it (``mu_err_method`` =
+"time series"). Rows without it (tables of runs from before, other codes' tables) get the error with S and P_zz
+taken as uncorrelated, mu sqrt((dS/S)^2 + (dP/P)^2) ("uncorrelated bound"): an upper bound, measured at 2.4-14x
+the time-series one near phi_J, under which a reduced chi^2 well below 1 is what to expect. I depends on P_zz
+alone: dI / I = dP / (2 P); dJ / J = dP / P.
 
 Local rheology (G. D. R. MiDi, Eur. Phys. J. E 14, 341 (2004); P. Jop, Y. Forterre and O. Pouliquen, Nature
 441, 727 (2006), Eq. 2): mu(I) = mu1 + (mu2 - mu1) / (1 + I0 / I), fitted on the flowing branch phi < phi_J by
@@ -31,10 +34,11 @@ for I0 (Boyer, Guazzelli and Pouliquen, Phys. Rev. Lett. 107, 188301 (2011) use 
 the number (x-axis) is not neglected: S and P_zz shift mu and I together, and the residual mu - f(I) has the
 variance (effective variance, with r_S = dS/S, r_P = dP/P, I ∝ P**(-p), p = 1/2 for I and 1 for J)
 
-    var = mu^2 r_S^2 + (mu - p I f'(I))^2 r_P^2,
+    var = mu^2 r_S^2 + (mu - p I f'(I))^2 r_P^2 - 2 rho mu (mu - p I f'(I)) r_S r_P,
 
-which the fit uses after a first pass with f' = 0 (the plain error of mu); f' is small (I f' <= (mu2 - mu1)/4),
-so one refit suffices.
+with rho the correlation of the errors of S and P_zz: the one mu_err implies where it was measured (so that var is
+mu_err^2 at f' = 0; ``MuIData.error_correlation``), 0 under the uncorrelated bound. The fit uses it after a first
+pass with f' = 0 (the plain error of mu); f' is small (I f' <= (mu2 - mu1)/4), so one refit suffices.
 """
 
 from __future__ import annotations
@@ -47,13 +51,25 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.optimize import OptimizeWarning, curve_fit
 
 from jamrheo.analysis.collapse import CollapseError, FloatArray, ScalingData
-from jamrheo.analysis.table import check_dynamics, model_of, row_dimension, row_dynamics, scaling_data
+from jamrheo.analysis.table import (
+    check_dynamics,
+    combine_runs,
+    model_of,
+    row_dimension,
+    row_dynamics,
+    scaling_data,
+)
 from jamrheo.config import DEFAULT_DIAMETERS as DIAMETERS_OF_DIMENSION
 from jamrheo.config import RunConfig
 
+#: how a row's mu_err was obtained (the ``mu_err_method`` column): from the run's own time series of S and P_zz, or
+#: from the errors of S and P_zz taken as uncorrelated
+MEASURED_ERROR = "time series"
+BOUND_ERROR = "uncorrelated bound"
 #: the table column of each dynamics' dimensionless number, and the power p of I ∝ P_zz**(-p)
 NUMBER_COLUMNS = {"inertial": "inertial_number", "overdamped": "viscous_number"}
 PRESSURE_POWER = {"inertial": 0.5, "overdamped": 1.0}
@@ -129,7 +145,11 @@ def rheology_numbers(
 
 def add_mu_i_columns(rows: list[dict[str, Any]], dynamics: str | None = None,
                      zeta_b: float | None = None) -> list[dict[str, Any]]:
-    """Copies of result rows with ``mu``, ``mu_err``, ``inertial_number(_err)`` and ``viscous_number(_err)``.
+    """Copies of result rows with ``mu``, ``mu_err``, ``mu_err_method``, ``inertial_number(_err)`` and
+    ``viscous_number(_err)``.
+
+    mu and mu_err are the row's ``friction`` and ``friction_err`` where it has them (finite, error > 0), else S / P_zz
+    with the uncorrelated bound (module docstring); ``mu_err_method`` says which.
 
     Per row: its dynamics (``dynamics``, else the row's ``inputs.dynamics``, else inertial) picks the number
     (the other is NaN), its ``inputs.diameters`` / ``inputs.large_fraction`` / ``inputs.dim`` give d_mean and
@@ -141,8 +161,9 @@ def add_mu_i_columns(rows: list[dict[str, Any]], dynamics: str | None = None,
         chosen = check_dynamics(dynamics) if dynamics is not None else row_dynamics(row)
         diameters, fraction = _geometry(row)
         dimension, drag = _system(row, zeta_b)
-        added = {"mu": math.nan, "mu_err": math.nan, "inertial_number": math.nan, "inertial_number_err": math.nan,
-                 "viscous_number": math.nan, "viscous_number_err": math.nan}
+        added: dict[str, Any] = {"mu": math.nan, "mu_err": math.nan, "mu_err_method": "",
+                                 "inertial_number": math.nan, "inertial_number_err": math.nan,
+                                 "viscous_number": math.nan, "viscous_number_err": math.nan}
         try:
             inputs = [float(row[c]) for c in ("rate", "shear_stress", "shear_stress_err", "pressure_zz",
                                               "pressure_zz_err")]
@@ -154,7 +175,10 @@ def add_mu_i_columns(rows: list[dict[str, Any]], dynamics: str | None = None,
                 rate, s, ds, p, dp, chosen, mean_diameter(diameters, fraction), material_density(diameters, dimension),
                 drag)
             column = NUMBER_COLUMNS[chosen]
-            added.update({"mu": float(mu[0]), "mu_err": float(mu_err[0]), column: float(number[0]),
+            friction, friction_err = _measured_friction([row])
+            mu, mu_err, measured = _with_measured(mu, mu_err, friction, friction_err)
+            added.update({"mu": float(mu[0]), "mu_err": float(mu_err[0]),
+                          "mu_err_method": MEASURED_ERROR if measured[0] else BOUND_ERROR, column: float(number[0]),
                           f"{column}_err": float(number_err[0])})
         out.append({**row, **added})
     return out
@@ -165,7 +189,9 @@ class MuIData:
     """mu and the dimensionless number of one model at each (phi, gamma), with errors.
 
     ``relative_s``, ``relative_p``: dS/S and dP_zz/P_zz (for the effective variance of the fit); ``marks``: the
-    marks of S and P_zz joined (``analysis.table``), "" for an unmarked point.
+    marks of S and P_zz joined (``analysis.table``), "" for an unmarked point; ``error_correlation``: the
+    correlation of the errors of S and P_zz that mu_err implies where it was measured, 0 elsewhere (None: 0 at
+    every point).
     """
 
     model: str
@@ -179,6 +205,7 @@ class MuIData:
     relative_s: FloatArray
     relative_p: FloatArray
     marks: tuple[str, ...] = ()
+    error_correlation: FloatArray | None = None
 
     @property
     def symbol(self) -> str:
@@ -186,12 +213,34 @@ class MuIData:
         return SYMBOLS[self.dynamics]
 
 
+def _measured_friction(rows: list[dict[str, Any]]) -> tuple[FloatArray, FloatArray]:
+    """(friction, friction_err) of each row, NaN where a row has no such column."""
+    def value(row: dict[str, Any], column: str) -> float:
+        try:
+            return float(row.get(column, math.nan))
+        except (TypeError, ValueError):
+            return math.nan
+
+    return (np.array([value(row, "friction") for row in rows]),
+            np.array([value(row, "friction_err") for row in rows]))
+
+
+def _with_measured(mu: FloatArray, mu_err: FloatArray, friction: FloatArray,
+                   friction_err: FloatArray) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """mu and mu_err, the measured ones where there are (finite, error > 0), and where they were taken."""
+    measured = np.isfinite(friction) & np.isfinite(friction_err) & (friction_err > 0)
+    return np.where(measured, friction, mu), np.where(measured, friction_err, mu_err), measured
+
+
 def mu_i_from_scaling(data_s: ScalingData, data_p: ScalingData, model: str, dynamics: str = "inertial",
                       d_mean: float | None = None, density: float | None = None,
-                      zeta_b: float = ZETA_B) -> MuIData:
+                      zeta_b: float = ZETA_B,
+                      friction: tuple[FloatArray, FloatArray] | None = None) -> MuIData:
     """MuIData from the shear stress and P_zz of the same state points (e.g. after ``collapse.handle_marked``).
 
-    ``d_mean``, ``density``: default ``mean_diameter()`` = 0.85 and ``material_density()`` = 6/pi.
+    ``d_mean``, ``density``: default ``mean_diameter()`` = 0.85 and ``material_density()`` = 6/pi. ``friction``:
+    the measured (mu, mu_err) of the same points, NaN where there is none (``add_mu_i_columns``); without it, or
+    where NaN, mu_err is the uncorrelated bound.
     """
     check_dynamics(dynamics)
     if not (np.array_equal(data_s.phi, data_p.phi) and np.array_equal(data_s.rate, data_p.rate)):
@@ -200,14 +249,21 @@ def mu_i_from_scaling(data_s: ScalingData, data_p: ScalingData, model: str, dyna
     density = material_density() if density is None else density
     mu, mu_err, number, number_err = rheology_numbers(
         data_s.rate, data_s.value, data_s.error, data_p.value, data_p.error, dynamics, d_mean, density, zeta_b)
+    relative_s, relative_p = data_s.error / data_s.value, data_p.error / data_p.value
+    correlation = np.zeros_like(mu)
+    if friction is not None:
+        mu, mu_err, measured = _with_measured(mu, mu_err, *friction)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            implied = (relative_s**2 + relative_p**2 - (mu_err / mu) ** 2) / (2.0 * relative_s * relative_p)
+        correlation = np.where(measured & np.isfinite(implied), np.clip(implied, -1.0, 1.0), 0.0)
     marks: tuple[str, ...] = ()
     if data_s.marks or data_p.marks:
         s_marks = data_s.marks or ("",) * data_s.phi.size
         p_marks = data_p.marks or ("",) * data_p.phi.size
         marks = tuple(";".join(sorted({m for m in (sm + ";" + pm).split(";") if m}))
                       for sm, pm in zip(s_marks, p_marks, strict=True))
-    return MuIData(model, dynamics, data_s.phi, data_s.rate, mu, mu_err, number, number_err,
-                   data_s.error / data_s.value, data_p.error / data_p.value, marks)
+    return MuIData(model, dynamics, data_s.phi, data_s.rate, mu, mu_err, number, number_err, relative_s, relative_p,
+                   marks, correlation)
 
 
 def _unique(values: list[Any], what: str, model: str) -> Any:
@@ -232,9 +288,11 @@ def mu_i_data(rows: list[dict[str, Any]], model: str, dynamics: str | None = Non
     dynamics = check_dynamics(dynamics) if dynamics is not None else table_dynamics
     diameters, fraction = _unique([_geometry(row) for row in chosen], "diameters or large_fraction", model)
     dimension, drag = _unique([_system(row, zeta_b) for row in chosen], "dim or drag", model)
+    # in the order of scaling_data's rows: the model's runs combined, sorted by (phi, rate)
+    friction = _measured_friction(combine_runs(chosen))
     return mu_i_from_scaling(scaling_data(rows, model, "shear_stress"), scaling_data(rows, model, "pressure_zz"),
                              model, dynamics, mean_diameter(tuple(diameters), fraction),
-                             material_density(tuple(diameters), int(dimension)), float(drag))
+                             material_density(tuple(diameters), int(dimension)), float(drag), friction)
 
 
 def local_rheology(number: FloatArray, mu1: float, mu2: float, i0: float) -> FloatArray:
@@ -329,7 +387,11 @@ def fit_mu_i(data: MuIData, phi_j: float = 0.646, x_errors: bool = True) -> MuIF
     if x_errors:
         mu1, mu2, i0 = parameters[0], parameters[1], math.exp(parameters[2])
         slope_term = PRESSURE_POWER[data.dynamics] * (mu2 - mu1) * i0 * x / (x + i0) ** 2  # p I f'(I)
-        sigma = np.hypot(y * data.relative_s[flowing], (y - slope_term) * data.relative_p[flowing])
+        r_s, r_p = data.relative_s[flowing], data.relative_p[flowing]
+        rho = np.zeros_like(x) if data.error_correlation is None else data.error_correlation[flowing]
+        variance = (y * r_s) ** 2 + ((y - slope_term) * r_p) ** 2 - 2.0 * rho * y * (y - slope_term) * r_s * r_p
+        # rho clipped at 1 (a measured mu_err below what |r_S - r_P| allows) can null the variance: keep mu_err there
+        sigma = np.where(variance > 0.0, np.sqrt(np.maximum(variance, 0.0)), data.mu_err[flowing])
         parameters, covariance = _curve_fit(x, y, sigma, parameters, data.model)
     errors = np.sqrt(np.diag(covariance))
     i0 = math.exp(parameters[2])

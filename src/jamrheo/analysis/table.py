@@ -38,7 +38,7 @@ OBSERVABLES = ("shear_stress", "pressure_zz", "temperature")
 MODEL_COLUMNS = ("model", "inputs.model")
 #: observables of a run's summary that are combined over seeds (the analysed ones first)
 COMBINED = (*OBSERVABLES, "pressure", "coordination", "dissipation_rate", "power_input", "elastic_energy",
-            "correlation_length")
+            "correlation_length", "friction")
 MARK_UNCONVERGED = "unconverged"
 MARK_NON_STATIONARY = "non-stationary"
 MARK_INCONSISTENT = "inconsistent seeds"

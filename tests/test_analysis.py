@@ -261,6 +261,7 @@ def test_a_2d_table_is_collapsed_about_the_2d_jamming_density_unless_told_otherw
     assert (linear["a"], linear["b"]) == (pytest.approx(1.2, abs=0.1), pytest.approx(1.9, abs=0.2))
     from_api = analyze_table(disks, tmp_path / "api", AnalysisOptions(bootstrap=0, systematics=False, phi_j_fit=False))
     assert [row["phi_j"] for row in from_api["exponents"]] == pytest.approx([0.8415] * len(from_api["exponents"]))
+    assert from_api["options"]["phi_j"] == 0.8415  # the payload records the density used, not the None asked for
     options = AnalysisOptions(phi_j=0.8, bootstrap=0, systematics=False, phi_j_fit=False)
     with pytest.raises(CollapseError, match=r"^--phi-j: must be in \(0, 0.74\) for spheres \(dim 3\) \(got 0.8\)"):
         analyze_table(spheres, tmp_path / "out", options)

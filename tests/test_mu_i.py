@@ -112,6 +112,7 @@ def test_a_measured_friction_error_is_taken_and_its_fit_is_calibrated():
     (mu_err_method "time series"); rows without it keep the uncorrelated bound. On correlated noise the fit with
     the measured errors has calibrated pulls and a reduced chi^2 near 1, where the bound's is far below 1."""
     rows = correlated_rows(seed=5)
+    rows = [rows[k] for k in np.random.default_rng(5).permutation(len(rows))]  # mu_i_data must align them itself
     measured, bound = add_mu_i_columns([rows[0], {k: v for k, v in rows[0].items() if k != "friction"}])
     assert (measured["mu"], measured["mu_err"]) == (rows[0]["friction"], rows[0]["friction_err"])
     assert (measured["mu_err_method"], bound["mu_err_method"]) == ("time series", "uncorrelated bound")
@@ -119,6 +120,15 @@ def test_a_measured_friction_error_is_taken_and_its_fit_is_calibrated():
     data = mu_i_data(rows, "linear")
     # the relative errors are taken against the noisy values (3% noise), which moves the implied rho by ~0.02
     assert data.error_correlation is not None and np.allclose(data.error_correlation, 0.9, atol=0.03)
+    by_point = {(row["phi"], row["rate"]): row for row in rows}
+    assert [by_point[key]["friction"] for key in zip(data.phi, data.rate, strict=True)] == list(data.mu)
+    # a table of which only some rows have it: the others get the bound and no correlation
+    mixed = mu_i_data([row if row["phi"] != 0.6 else {k: v for k, v in row.items() if not k.startswith("friction")}
+                       for row in rows], "linear")
+    assert mixed.measured is not None and np.array_equal(mixed.measured, data.phi != 0.6)
+    assert mixed.error_correlation is not None and np.all(mixed.error_correlation[data.phi == 0.6] == 0.0)
+    assert np.all(mixed.mu_err[data.phi == 0.6] > 2.0 * data.mu_err[data.phi == 0.6])
+    assert fit_mu_i(mixed, phi_j=PHI_J).as_row()["n_measured_errors"] == 18
     pulls, chi2_measured, chi2_bound = [], [], []
     for seed in range(30):
         rows = correlated_rows(seed=200 + seed)
@@ -129,9 +139,40 @@ def test_a_measured_friction_error_is_taken_and_its_fit_is_calibrated():
         chi2_bound.append(fit_mu_i(mu_i_data(without, "linear"), phi_j=PHI_J).chi2_red)
     mean_square = np.mean(np.square(pulls), axis=0)
     assert np.all((mean_square > 0.4) & (mean_square < 2.0)), mean_square
-    # 30 fits of 21 dof: the mean reduced chi^2 is 1 within ~0.06 (1 sigma); the bound inflates mu_err ~2.2x
+    # 30 fits of 21 dof: the mean reduced chi^2 is 1 within ~0.06 (1 sigma); the bound inflates mu_err
+    # sqrt(1 / (1 - 0.9)) = 3.2x, so chi^2 10x
     assert 0.8 < np.mean(chi2_measured) < 1.25
     assert np.mean(chi2_bound) < 0.4
+
+
+def test_the_effective_variance_is_mu_err_at_zero_slope_the_bound_formula_without_correlation_and_never_negative():
+    """var(mu - f(I)) / mu^2 = m^2 + (t r_P)^2 + 2 c t m r_P with m = mu_err / mu and c = corr(dmu/mu, dP/P): the
+    plain error of mu at t = 0; mu^2 r_S^2 + (mu - t)^2 r_P^2 under the uncorrelated bound; the direct formula in
+    rho for a consistent rho; and >= (m - t r_P)^2 where a measured mu_err and r_S, r_P disagree (c clipped)."""
+    from jamrheo.analysis.mu_i import effective_variance
+
+    r_s, r_p, t = np.array([0.03, 0.02, 0.04]), np.array([0.02, 0.04, 0.04]), np.array([0.1, 0.25, 0.3])
+    bound = np.hypot(r_s, r_p)
+    assert effective_variance(bound, r_s, r_p, 0.0 * t) == pytest.approx(bound**2)
+    assert effective_variance(bound, r_s, r_p, t) == pytest.approx(r_s**2 + (1.0 - t) ** 2 * r_p**2)
+    rho = 0.8
+    measured = np.sqrt(r_s**2 + r_p**2 - 2.0 * rho * r_s * r_p)
+    direct = r_s**2 + (1.0 - t) ** 2 * r_p**2 - 2.0 * rho * (1.0 - t) * r_s * r_p
+    assert effective_variance(measured, r_s, r_p, t) == pytest.approx(direct)
+    # mu_err below what |r_S - r_P| allows, as estimation noise can make it: c clipped, var still >= (m - t r_P)^2
+    tight = 0.5 * np.abs(r_s - r_p) + 1e-4
+    clipped = effective_variance(tight, r_s, r_p, t)
+    assert np.all(clipped >= (tight - t * r_p) ** 2 - 1e-15) and np.all(clipped > 0)
+
+
+def test_a_measured_error_outside_the_uncorrelated_range_still_fits():
+    """dS/S = 2 dP/P with mu_err = 0.45 mu dP/P, below the least mu |r_S - r_P| = mu dP/P (rho = 1.2, clipped at
+    1): the fit runs and its errors are finite."""
+    rows = correlated_rows(seed=7)
+    data = mu_i_data([{**row, "shear_stress_err": 2.0 * row["shear_stress_err"]} for row in rows], "linear")
+    assert data.error_correlation is not None and np.all(data.error_correlation == 1.0)
+    fit = fit_mu_i(data, phi_j=PHI_J)
+    assert np.all(np.isfinite([fit.mu1_err, fit.mu2_err, fit.i0_err])) and fit.mu1_err > 0
 
 
 def test_fit_errors_are_calibrated_over_trials():

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -255,7 +255,8 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
     if not results:
         raise CollapseError("no observable could be collapsed: " + "; ".join(errors))
     payload = {
-        "table": str(table), "options": vars(options), "exponents": results, "systematics": systematics,
+        "table": str(table), "options": vars(replace(options, phi_j=phi_j)), "exponents": results,
+        "systematics": systematics,
         "marked": marked, "bagnold": bagnold, "olsson_teitel": olsson_teitel, "mu_i": mu_i, "errors": errors,
         "notation": "O = |Phi|^a F(gamma/|Phi|^b), Phi = phi_J - phi; a = y_Phi, b = y_Phi/y_gamma; "
                     "y_gamma = a/b; Olsson-Teitel beta = b - a; *_err: statistical (bootstrap), *_sys: "

@@ -31,14 +31,18 @@ Local rheology (G. D. R. MiDi, Eur. Phys. J. E 14, 341 (2004); P. Jop, Y. Forter
 441, 727 (2006), Eq. 2): mu(I) = mu1 + (mu2 - mu1) / (1 + I0 / I), fitted on the flowing branch phi < phi_J by
 ``scipy.optimize.curve_fit`` with the errors as absolute sigmas; for overdamped data the same form in J, with J0
 for I0 (Boyer, Guazzelli and Pouliquen, Phys. Rev. Lett. 107, 188301 (2011) use a related form). The error of
-the number (x-axis) is not neglected: S and P_zz shift mu and I together, and the residual mu - f(I) has the
-variance (effective variance, with r_S = dS/S, r_P = dP/P, I ∝ P**(-p), p = 1/2 for I and 1 for J)
+the number (x-axis) is not neglected: S and P_zz shift mu and I together. With m = dmu/mu, q = dP/P (I ∝ P**(-p),
+p = 1/2 for I and 1 for J) and t = p I f'(I), the residual mu - f(I) moves by mu m + t q, of variance (effective
+variance)
 
-    var = mu^2 r_S^2 + (mu - p I f'(I))^2 r_P^2 - 2 rho mu (mu - p I f'(I)) r_S r_P,
+    var = mu_err^2 + t^2 r_P^2 + 2 c t mu_err r_P,
+    c = corr(m, q) = (r_S^2 - r_P^2 - (mu_err / mu)^2) / (2 r_P mu_err / mu)
 
-with rho the correlation of the errors of S and P_zz: the one mu_err implies where it was measured (so that var is
-mu_err^2 at f' = 0; ``MuIData.error_correlation``), 0 under the uncorrelated bound. The fit uses it after a first
-pass with f' = 0 (the plain error of mu); f' is small (I f' <= (mu2 - mu1)/4), so one refit suffices.
+(r_S = dS/S, r_P = dP/P; c follows from var(m) = r_S^2 + r_P^2 - 2 rho r_S r_P with rho the correlation of the
+errors of S and P_zz). Under the uncorrelated bound this is mu^2 r_S^2 + (mu - t)^2 r_P^2. c is clipped to
+[-1, 1], where a measured mu_err and the separately estimated r_S, r_P disagree (estimation noise), so var stays
+>= (mu_err - t r_P)^2 >= 0. The fit uses it after a first pass with t = 0 (the plain error of mu); f' is small
+(I f' <= (mu2 - mu1)/4), so one refit suffices.
 """
 
 from __future__ import annotations
@@ -191,7 +195,7 @@ class MuIData:
     ``relative_s``, ``relative_p``: dS/S and dP_zz/P_zz (for the effective variance of the fit); ``marks``: the
     marks of S and P_zz joined (``analysis.table``), "" for an unmarked point; ``error_correlation``: the
     correlation of the errors of S and P_zz that mu_err implies where it was measured, 0 elsewhere (None: 0 at
-    every point).
+    every point); ``measured``: where mu_err was measured (None: nowhere).
     """
 
     model: str
@@ -206,6 +210,7 @@ class MuIData:
     relative_p: FloatArray
     marks: tuple[str, ...] = ()
     error_correlation: FloatArray | None = None
+    measured: NDArray[np.bool_] | None = None
 
     @property
     def symbol(self) -> str:
@@ -251,7 +256,11 @@ def mu_i_from_scaling(data_s: ScalingData, data_p: ScalingData, model: str, dyna
         data_s.rate, data_s.value, data_s.error, data_p.value, data_p.error, dynamics, d_mean, density, zeta_b)
     relative_s, relative_p = data_s.error / data_s.value, data_p.error / data_p.value
     correlation = np.zeros_like(mu)
+    measured = np.zeros(mu.shape, dtype=bool)
     if friction is not None:
+        if any(np.shape(values) != mu.shape for values in friction):
+            raise CollapseError(f"mu(I), {model}: friction is not given at the points of S and P_zz "
+                                f"({[np.shape(values) for values in friction]} for {mu.shape})")
         mu, mu_err, measured = _with_measured(mu, mu_err, *friction)
         with np.errstate(divide="ignore", invalid="ignore"):
             implied = (relative_s**2 + relative_p**2 - (mu_err / mu) ** 2) / (2.0 * relative_s * relative_p)
@@ -263,7 +272,7 @@ def mu_i_from_scaling(data_s: ScalingData, data_p: ScalingData, model: str, dyna
         marks = tuple(";".join(sorted({m for m in (sm + ";" + pm).split(";") if m}))
                       for sm, pm in zip(s_marks, p_marks, strict=True))
     return MuIData(model, dynamics, data_s.phi, data_s.rate, mu, mu_err, number, number_err, relative_s, relative_p,
-                   marks, correlation)
+                   marks, correlation, measured)
 
 
 def _unique(values: list[Any], what: str, model: str) -> Any:
@@ -305,7 +314,9 @@ class MuIFit:
     """Fit of mu(I) = mu1 + (mu2 - mu1) / (1 + I0 / I) on the flowing branch (``i0``: J0 for overdamped data).
 
     Errors are the standard errors of ``curve_fit`` with absolute sigmas (I0's from that of ln I0, the fitted
-    parameter); ``chi2``: sum of squared residuals over their (effective) variances, ``dof`` = n_points - 3.
+    parameter); ``chi2``: sum of squared residuals over their (effective) variances, ``dof`` = n_points - 3;
+    ``n_measured``: how many of the points have a measured mu_err (the others the uncorrelated bound, under which
+    chi2 comes out low).
     """
 
     model: str
@@ -322,6 +333,7 @@ class MuIFit:
     number_range: tuple[float, float]
     x_errors: bool
     covariance: FloatArray
+    n_measured: int = 0
 
     @property
     def dof(self) -> int:
@@ -338,7 +350,8 @@ class MuIFit:
         return {"model": self.model, "dynamics": self.dynamics, "phi_j": self.phi_j, "mu1": self.mu1,
                 "mu1_err": self.mu1_err, "mu2": self.mu2, "mu2_err": self.mu2_err, "i0": self.i0,
                 "i0_err": self.i0_err, "chi2_red": self.chi2_red, "dof": self.dof, "n_points": self.n_points,
-                "number_min": self.number_range[0], "number_max": self.number_range[1]}
+                "number_min": self.number_range[0], "number_max": self.number_range[1],
+                "n_measured_errors": self.n_measured}
 
 
 #: |ln I0| beyond which the fit has left any physical range (I0 outside 1e-43 ... 1e43): held there, so that
@@ -365,6 +378,16 @@ def _curve_fit(x: FloatArray, y: FloatArray, sigma: FloatArray, start: FloatArra
     return parameters, covariance
 
 
+def effective_variance(relative_mu: FloatArray, relative_s: FloatArray, relative_p: FloatArray,
+                       relative_slope: FloatArray) -> FloatArray:
+    """Variance of the residual mu - f(I) over mu^2 (module docstring): relative_mu = mu_err / mu, relative_s/p =
+    dS/S and dP/P, relative_slope = p I f'(I) / mu; c = corr(dmu/mu, dP/P) clipped to [-1, 1]."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = (relative_s**2 - relative_p**2 - relative_mu**2) / (2.0 * relative_p * relative_mu)
+    c = np.clip(np.nan_to_num(c, nan=0.0), -1.0, 1.0)
+    return relative_mu**2 + (relative_slope * relative_p) ** 2 + 2.0 * c * relative_slope * relative_mu * relative_p
+
+
 def fit_mu_i(data: MuIData, phi_j: float = 0.646, x_errors: bool = True) -> MuIFit:
     """Fit the local rheology to the flowing points (phi < phi_J) of ``data``, with errors (module docstring).
 
@@ -387,10 +410,8 @@ def fit_mu_i(data: MuIData, phi_j: float = 0.646, x_errors: bool = True) -> MuIF
     if x_errors:
         mu1, mu2, i0 = parameters[0], parameters[1], math.exp(parameters[2])
         slope_term = PRESSURE_POWER[data.dynamics] * (mu2 - mu1) * i0 * x / (x + i0) ** 2  # p I f'(I)
-        r_s, r_p = data.relative_s[flowing], data.relative_p[flowing]
-        rho = np.zeros_like(x) if data.error_correlation is None else data.error_correlation[flowing]
-        variance = (y * r_s) ** 2 + ((y - slope_term) * r_p) ** 2 - 2.0 * rho * y * (y - slope_term) * r_s * r_p
-        # rho clipped at 1 (a measured mu_err below what |r_S - r_P| allows) can null the variance: keep mu_err there
+        variance = effective_variance(data.mu_err[flowing] / np.abs(y), data.relative_s[flowing],
+                                      data.relative_p[flowing], slope_term / np.abs(y)) * y**2
         sigma = np.where(variance > 0.0, np.sqrt(np.maximum(variance, 0.0)), data.mu_err[flowing])
         parameters, covariance = _curve_fit(x, y, sigma, parameters, data.model)
     errors = np.sqrt(np.diag(covariance))
@@ -401,4 +422,5 @@ def fit_mu_i(data: MuIData, phi_j: float = 0.646, x_errors: bool = True) -> MuIF
         mu2=float(parameters[1]), mu2_err=float(errors[1]), i0=i0, i0_err=i0 * float(errors[2]), chi2=chi2,
         n_points=int(x.size), number_range=(float(x.min()), float(x.max())), x_errors=x_errors,
         covariance=covariance,
+        n_measured=int(np.count_nonzero(data.measured[flowing])) if data.measured is not None else 0,
     )

@@ -175,6 +175,27 @@ def test_a_measured_error_outside_the_uncorrelated_range_still_fits():
     assert np.all(np.isfinite([fit.mu1_err, fit.mu2_err, fit.i0_err])) and fit.mu1_err > 0
 
 
+def test_marked_points_enter_the_fit_as_they_enter_the_collapse():
+    """A point whose friction (or S, P_zz) error did not converge is marked, and --marked decides how it enters the
+    mu(I) fit: inflate (errors doubled, default), exclude, keep (as the unmarked table)."""
+    rows = correlated_rows(seed=9)
+    marked_rows = [{**row, "errors_unconverged": '["friction"]'} if row["phi"] == 0.6 else row for row in rows]
+    data = mu_i_data(marked_rows, "linear")
+    assert [bool(marks) for marks in data.marks] == list(data.phi == 0.6)
+    assert {marks for marks, phi in zip(data.marks, data.phi, strict=True) if phi == 0.6} == {"unconverged"}
+    plain = fit_mu_i(mu_i_data(rows, "linear"), phi_j=PHI_J, x_errors=False)
+    keep = fit_mu_i(data, phi_j=PHI_J, x_errors=False, marked="keep")
+    inflate = fit_mu_i(data, phi_j=PHI_J, x_errors=False)
+    exclude = fit_mu_i(data, phi_j=PHI_J, x_errors=False, marked="exclude")
+    assert (keep.mu1, keep.mu2, keep.i0, keep.chi2) == (plain.mu1, plain.mu2, plain.i0, plain.chi2)
+    assert (inflate.n_marked, inflate.marked_policy, inflate.n_points) == (6, "inflate", 24)
+    assert (exclude.n_points, exclude.as_row()["n_marked"]) == (18, 6)
+    # one least-squares pass: the minimum with the marked sigmas doubled lies below the plain fit's chi^2
+    assert inflate.chi2 < keep.chi2
+    with pytest.raises(CollapseError, match="marked: must be one of inflate, exclude, keep"):
+        fit_mu_i(data, phi_j=PHI_J, marked="drop")
+
+
 def test_fit_errors_are_calibrated_over_trials():
     pulls = []
     for seed in range(30):

@@ -200,7 +200,7 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
             errors.append(f"{model}: {error}")
             continue
         try:
-            mu_i[model] = fit_mu_i(mu_i_data(rows, model), phi_j).as_row()
+            mu_i[model] = fit_mu_i(mu_i_data(rows, model), phi_j, marked=options.marked).as_row()
         except CollapseError as error:
             errors.append(f"{model} mu(I): {error}")
         for observable in OBSERVABLES:

@@ -51,18 +51,25 @@ import json
 import math
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import OptimizeWarning, curve_fit
 
-from jamrheo.analysis.collapse import CollapseError, FloatArray, ScalingData
+from jamrheo.analysis.collapse import (
+    MARKED_ERROR_FACTOR,
+    MARKED_POLICIES,
+    CollapseError,
+    FloatArray,
+    ScalingData,
+)
 from jamrheo.analysis.table import (
     check_dynamics,
     combine_runs,
     model_of,
+    observable_marks,
     row_dimension,
     row_dynamics,
     scaling_data,
@@ -193,7 +200,8 @@ class MuIData:
     """mu and the dimensionless number of one model at each (phi, gamma), with errors.
 
     ``relative_s``, ``relative_p``: dS/S and dP_zz/P_zz (for the effective variance of the fit); ``marks``: the
-    marks of S and P_zz joined (``analysis.table``), "" for an unmarked point; ``error_correlation``: the
+    marks of S, P_zz and (from ``mu_i_data``) the measured friction joined (``analysis.table``), "" for an
+    unmarked point; ``error_correlation``: the
     correlation of the errors of S and P_zz that mu_err implies where it was measured, 0 elsewhere (None: 0 at
     every point); ``measured``: where mu_err was measured (None: nowhere).
     """
@@ -265,14 +273,19 @@ def mu_i_from_scaling(data_s: ScalingData, data_p: ScalingData, model: str, dyna
         with np.errstate(divide="ignore", invalid="ignore"):
             implied = (relative_s**2 + relative_p**2 - (mu_err / mu) ** 2) / (2.0 * relative_s * relative_p)
         correlation = np.where(measured & np.isfinite(implied), np.clip(implied, -1.0, 1.0), 0.0)
-    marks: tuple[str, ...] = ()
-    if data_s.marks or data_p.marks:
-        s_marks = data_s.marks or ("",) * data_s.phi.size
-        p_marks = data_p.marks or ("",) * data_p.phi.size
-        marks = tuple(";".join(sorted({m for m in (sm + ";" + pm).split(";") if m}))
-                      for sm, pm in zip(s_marks, p_marks, strict=True))
+    marks = _joined_marks(data_s.phi.size, data_s.marks, data_p.marks)
     return MuIData(model, dynamics, data_s.phi, data_s.rate, mu, mu_err, number, number_err, relative_s, relative_p,
                    marks, correlation, measured)
+
+
+def _joined_marks(size: int, *marks: tuple[str, ...]) -> tuple[str, ...]:
+    """Per point, the union of the ";"-joined marks of several observables (() when none is marked anywhere)."""
+    given = [point_marks for point_marks in marks if point_marks]
+    if not given:
+        return ()
+    joined = tuple(";".join(sorted({mark for point in points for mark in point.split(";") if mark}))
+                   for points in zip(*given, strict=True))
+    return joined if len(joined) == size else ()
 
 
 def _unique(values: list[Any], what: str, model: str) -> Any:
@@ -298,10 +311,13 @@ def mu_i_data(rows: list[dict[str, Any]], model: str, dynamics: str | None = Non
     diameters, fraction = _unique([_geometry(row) for row in chosen], "diameters or large_fraction", model)
     dimension, drag = _unique([_system(row, zeta_b) for row in chosen], "dim or drag", model)
     # in the order of scaling_data's rows: the model's runs combined, sorted by (phi, rate)
-    friction = _measured_friction(combine_runs(chosen))
-    return mu_i_from_scaling(scaling_data(rows, model, "shear_stress"), scaling_data(rows, model, "pressure_zz"),
+    combined = combine_runs(chosen)
+    data = mu_i_from_scaling(scaling_data(rows, model, "shear_stress"), scaling_data(rows, model, "pressure_zz"),
                              model, dynamics, mean_diameter(tuple(diameters), fraction),
-                             material_density(tuple(diameters), int(dimension)), float(drag), friction)
+                             material_density(tuple(diameters), int(dimension)), float(drag),
+                             _measured_friction(combined))
+    marks = _joined_marks(data.phi.size, data.marks, observable_marks(combined, "friction"))
+    return replace(data, marks=marks)
 
 
 def local_rheology(number: FloatArray, mu1: float, mu2: float, i0: float) -> FloatArray:
@@ -316,7 +332,7 @@ class MuIFit:
     Errors are the standard errors of ``curve_fit`` with absolute sigmas (I0's from that of ln I0, the fitted
     parameter); ``chi2``: sum of squared residuals over their (effective) variances, ``dof`` = n_points - 3;
     ``n_measured``: how many of the points have a measured mu_err (the others the uncorrelated bound, under which
-    chi2 comes out low).
+    chi2 comes out low); ``n_marked``: how many are marked, and ``marked_policy`` how they entered.
     """
 
     model: str
@@ -334,6 +350,8 @@ class MuIFit:
     x_errors: bool
     covariance: FloatArray
     n_measured: int = 0
+    n_marked: int = 0
+    marked_policy: str = "inflate"
 
     @property
     def dof(self) -> int:
@@ -351,7 +369,8 @@ class MuIFit:
                 "mu1_err": self.mu1_err, "mu2": self.mu2, "mu2_err": self.mu2_err, "i0": self.i0,
                 "i0_err": self.i0_err, "chi2_red": self.chi2_red, "dof": self.dof, "n_points": self.n_points,
                 "number_min": self.number_range[0], "number_max": self.number_range[1],
-                "n_measured_errors": self.n_measured}
+                "n_measured_errors": self.n_measured, "n_marked": self.n_marked,
+                "marked_policy": self.marked_policy}
 
 
 #: |ln I0| beyond which the fit has left any physical range (I0 outside 1e-43 ... 1e43): held there, so that
@@ -388,31 +407,43 @@ def effective_variance(relative_mu: FloatArray, relative_s: FloatArray, relative
     return relative_mu**2 + (relative_slope * relative_p) ** 2 + 2.0 * c * relative_slope * relative_mu * relative_p
 
 
-def fit_mu_i(data: MuIData, phi_j: float = 0.646, x_errors: bool = True) -> MuIFit:
+def fit_mu_i(data: MuIData, phi_j: float = 0.646, x_errors: bool = True, marked: str = "inflate") -> MuIFit:
     """Fit the local rheology to the flowing points (phi < phi_J) of ``data``, with errors (module docstring).
 
     ``x_errors``: include the error of the number through the effective variance (default); False fits with
-    the error of mu alone. Raises CollapseError with fewer than MIN_FIT_POINTS flowing points or fewer than
-    3 distinct numbers, or when curve_fit does not converge or leaves a parameter undetermined.
+    the error of mu alone. ``marked``: how marked points (unconverged, non-stationary or inconsistent seeds in S,
+    P_zz or mu) enter, as in the collapse (``collapse.handle_marked``): "inflate" multiplies their errors (of mu,
+    S and P_zz) by MARKED_ERROR_FACTOR, "exclude" drops them, "keep" uses them as they are. Raises CollapseError
+    with fewer than MIN_FIT_POINTS points to fit or fewer than 3 distinct numbers, or when curve_fit does not
+    converge or leaves a parameter undetermined.
     """
+    if marked not in MARKED_POLICIES:
+        raise CollapseError(f"marked: must be one of {', '.join(MARKED_POLICIES)} (got {marked!r})")
+    is_marked = np.array([bool(marks) for marks in data.marks]) if data.marks else np.zeros(data.phi.size, bool)
     flowing = data.phi < phi_j
+    n_marked = int(np.count_nonzero(is_marked & flowing))
+    if marked == "exclude":
+        flowing &= ~is_marked
+    factor = np.where(is_marked & (marked == "inflate"), MARKED_ERROR_FACTOR, 1.0)[flowing]
     x, y = data.number[flowing], data.mu[flowing]
+    mu_err = data.mu_err[flowing] * factor
+    relative_s, relative_p = data.relative_s[flowing] * factor, data.relative_p[flowing] * factor
     distinct = np.unique(x).size
     if x.size < MIN_FIT_POINTS or distinct < 3:
+        which = "unmarked points" if marked == "exclude" else "points"
         raise CollapseError(
-            f"mu(I) fit, {data.model}: need >= {MIN_FIT_POINTS} points with >= 3 distinct {data.symbol} on the "
+            f"mu(I) fit, {data.model}: need >= {MIN_FIT_POINTS} {which} with >= 3 distinct {data.symbol} on the "
             f"flowing branch phi < phi_J = {phi_j:g} (have {x.size} points, {distinct} distinct); mu1, mu2 and "
             f"{data.symbol}0 are not determined by fewer")
     halfway = x[np.argmin(np.abs(y - 0.5 * (y.min() + y.max())))]  # I0: where mu is halfway from mu1 to mu2
     start = np.array([y.min(), y.max(), math.log(halfway)])
-    sigma = data.mu_err[flowing]
+    sigma = mu_err
     parameters, covariance = _curve_fit(x, y, sigma, start, data.model)
     if x_errors:
         mu1, mu2, i0 = parameters[0], parameters[1], math.exp(parameters[2])
         slope_term = PRESSURE_POWER[data.dynamics] * (mu2 - mu1) * i0 * x / (x + i0) ** 2  # p I f'(I)
-        variance = effective_variance(data.mu_err[flowing] / np.abs(y), data.relative_s[flowing],
-                                      data.relative_p[flowing], slope_term / np.abs(y)) * y**2
-        sigma = np.where(variance > 0.0, np.sqrt(np.maximum(variance, 0.0)), data.mu_err[flowing])
+        variance = effective_variance(mu_err / np.abs(y), relative_s, relative_p, slope_term / np.abs(y)) * y**2
+        sigma = np.where(variance > 0.0, np.sqrt(np.maximum(variance, 0.0)), mu_err)
         parameters, covariance = _curve_fit(x, y, sigma, parameters, data.model)
     errors = np.sqrt(np.diag(covariance))
     i0 = math.exp(parameters[2])
@@ -423,4 +454,5 @@ def fit_mu_i(data: MuIData, phi_j: float = 0.646, x_errors: bool = True) -> MuIF
         n_points=int(x.size), number_range=(float(x.min()), float(x.max())), x_errors=x_errors,
         covariance=covariance,
         n_measured=int(np.count_nonzero(data.measured[flowing])) if data.measured is not None else 0,
+        n_marked=n_marked, marked_policy=marked,
     )

@@ -241,6 +241,12 @@ def combine_runs(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return combined
 
 
+def observable_marks(rows: list[dict[str, Any]], observable: str) -> tuple[str, ...]:
+    """The marks of ``observable`` at each row (";"-joined, "" for none): a combined row's own ``O_marks``, a single
+    run's from its convergence and stationarity records."""
+    return tuple(";".join(_seed_marks(row, observable)) for row in rows)
+
+
 def scaling_data(rows: list[dict[str, Any]], model: str, observable: str) -> ScalingData:
     """The (phi, rate, value, error, marks) of one observable and model, seeds combined."""
     if not rows:
@@ -255,7 +261,7 @@ def scaling_data(rows: list[dict[str, Any]], model: str, observable: str) -> Sca
     if len(sizes) > 1:
         raise CollapseError(f"results table: model {model!r} has several system sizes {sorted(sizes)}; "
                             "collapse one N at a time")
-    marks = tuple(";".join(_seed_marks(row, observable)) for row in chosen)
+    marks = observable_marks(chosen, observable)
     return ScalingData(
         np.array([float(row["phi"]) for row in chosen]), np.array([float(row["rate"]) for row in chosen]),
         np.array([float(row[observable]) for row in chosen]),

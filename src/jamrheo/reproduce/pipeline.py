@@ -400,7 +400,7 @@ def analyze_and_report(
     inputs = ClaimInputs(rows, payload, static, options.phi_j, campaign.models)
     claims = evaluate_overdamped_claims(inputs, campaign.dim) if overdamped else evaluate_claims(inputs)
     figures = paper_figures(rows, payload, campaign.models, out_dir / "figures", campaign.dynamics)
-    beyond = _rheology_figures(rows, campaign, options.phi_j, out_dir / "figures")
+    beyond = _rheology_figures(rows, campaign, options.phi_j, out_dir / "figures", options.marked)
     session = session or {}
     summary = (f"Preset <b>{html.escape(preset.name)}</b> ({html.escape(preset.source)}): "
                f"{html.escape(preset.options.purpose)}. "
@@ -458,9 +458,10 @@ def analyze_and_report(
     return claims, report, analysis_error, computed, drawn
 
 
-def _rheology_figures(rows: list[dict[str, Any]], campaign: Any, phi_j: float, figures_dir: Path
-                      ) -> list[tuple[Path, str, str]]:
-    """The μ(I) (overdamped: μ(J)), ξ(γ) and ξ(|Φ|) figures: (png, title, caption) of those that have data."""
+def _rheology_figures(rows: list[dict[str, Any]], campaign: Any, phi_j: float, figures_dir: Path,
+                      marked: str = "inflate") -> list[tuple[Path, str, str]]:
+    """The μ(I) (overdamped: μ(J)), ξ(γ) and ξ(|Φ|) figures: (png, title, caption) of those that have data; the
+    μ(I) fit treats marked points as the analysis does (``marked``)."""
     from jamrheo.analysis.collapse import CollapseError
     from jamrheo.analysis.mu_i import MuIFit, fit_mu_i, mu_i_data
     from jamrheo.analysis.rheology_plots import correlation_length_figure, mu_i_figure
@@ -475,7 +476,7 @@ def _rheology_figures(rows: list[dict[str, Any]], campaign: Any, phi_j: float, f
         fits: dict[str, MuIFit | None] = {}
         for model, data in datasets.items():
             try:
-                fits[model] = fit_mu_i(data, phi_j)
+                fits[model] = fit_mu_i(data, phi_j, marked=marked)
             except CollapseError:
                 fits[model] = None
         png = mu_i_figure(datasets, fits, figures_dir / "mu_i", phi_j, panel_labels=True)[0]

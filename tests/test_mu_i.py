@@ -1,6 +1,7 @@
 """mu(I) rheology: the numbers and their errors, the local-rheology fit on synthetic tables, refusals, figure."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -183,15 +184,25 @@ def test_marked_points_enter_the_fit_as_they_enter_the_collapse():
     data = mu_i_data(marked_rows, "linear")
     assert [bool(marks) for marks in data.marks] == list(data.phi == 0.6)
     assert {marks for marks, phi in zip(data.marks, data.phi, strict=True) if phi == 0.6} == {"unconverged"}
-    plain = fit_mu_i(mu_i_data(rows, "linear"), phi_j=PHI_J, x_errors=False)
-    keep = fit_mu_i(data, phi_j=PHI_J, x_errors=False, marked="keep")
-    inflate = fit_mu_i(data, phi_j=PHI_J, x_errors=False)
-    exclude = fit_mu_i(data, phi_j=PHI_J, x_errors=False, marked="exclude")
-    assert (keep.mu1, keep.mu2, keep.i0, keep.chi2) == (plain.mu1, plain.mu2, plain.i0, plain.chi2)
+    # S's marks join the friction's
+    both = mu_i_data([{**row, "stationarity.shear_stress.stationary": False} if row["phi"] == 0.6 else row
+                      for row in marked_rows], "linear")
+    assert {marks for marks in both.marks if marks} == {"non-stationary;unconverged"}
+    values = lambda fit: (fit.mu1, fit.mu2, fit.i0, fit.chi2)  # noqa: E731
+    plain = fit_mu_i(mu_i_data(rows, "linear"), phi_j=PHI_J)
+    assert values(fit_mu_i(data, phi_j=PHI_J, marked="keep")) == values(plain)
+    # inflate: the fit of the same points with mu_err, dS/S and dP/P doubled at the marked ones
+    factor = np.where(data.phi == 0.6, 2.0, 1.0)
+    doubled = replace(data, marks=(), mu_err=data.mu_err * factor, relative_s=data.relative_s * factor,
+                      relative_p=data.relative_p * factor)
+    inflate = fit_mu_i(data, phi_j=PHI_J)
+    assert values(inflate) == pytest.approx(values(fit_mu_i(doubled, phi_j=PHI_J)), rel=1e-9)
     assert (inflate.n_marked, inflate.marked_policy, inflate.n_points) == (6, "inflate", 24)
+    # exclude: the fit of the table without them
+    exclude = fit_mu_i(data, phi_j=PHI_J, marked="exclude")
+    without = fit_mu_i(mu_i_data([row for row in rows if row["phi"] != 0.6], "linear"), phi_j=PHI_J)
+    assert values(exclude) == pytest.approx(values(without), rel=1e-9)
     assert (exclude.n_points, exclude.as_row()["n_marked"]) == (18, 6)
-    # one least-squares pass: the minimum with the marked sigmas doubled lies below the plain fit's chi^2
-    assert inflate.chi2 < keep.chi2
     with pytest.raises(CollapseError, match="marked: must be one of inflate, exclude, keep"):
         fit_mu_i(data, phi_j=PHI_J, marked="drop")
 
@@ -234,6 +245,10 @@ def test_figure_is_written_as_png_and_pdf(tmp_path):
                         {"linear": fit_mu_i(data, phi_j=PHI_J)}, tmp_path / "mu_i")
     assert [path.suffix for path in paths] == [".png", ".pdf"]
     assert paths[0].read_bytes().startswith(b"\x89PNG\r\n\x1a\n") and paths[1].read_bytes().startswith(b"%PDF")
+    marked = mu_i_data([{**row, "errors_unconverged": '["friction"]'} if row["phi"] == 0.6 else row
+                        for row in correlated_rows(seed=3)], "linear")
+    crossed = mu_i_figure({"linear": marked}, {"linear": fit_mu_i(marked, phi_j=PHI_J)}, tmp_path / "marked")
+    assert crossed[0].read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
 
 
 def test_disks_use_the_areal_density_and_j_the_rows_drag():

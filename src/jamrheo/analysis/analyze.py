@@ -345,7 +345,8 @@ def format_table(payload: dict[str, Any]) -> str:
         symbol = "J" if fit.get("dynamics") == "overdamped" else "I"
         lines.append(f"mu({symbol}), {model}: mu1 = {number(fit['mu1'], fit['mu1_err'])}, mu2 = "
                      f"{number(fit['mu2'], fit['mu2_err'])}, {symbol}0 = {number(fit['i0'], fit['i0_err'])}, "
-                     f"chi2/dof {number(fit['chi2_red'])} ({fit['dof']})")
+                     f"chi2/dof {number(fit['chi2_red'])} ({fit['dof']}); {fit.get('n_marked', 0)} marked "
+                     f"({fit.get('marked_policy', 'keep')})")
     for model, check in payload["bagnold"].items():
         lines.append(f"low-density slope, {model}, phi = {check['phi']:g}: d log S / d log gamma = "
                      f"{check['slope']:.3f} ± {check['slope_err']:.3f} ({low_density_regime(check)})")

@@ -203,7 +203,8 @@ class MuIData:
     marks of S, P_zz and (from ``mu_i_data``) the measured friction joined (``analysis.table``), "" for an
     unmarked point; ``error_correlation``: the
     correlation of the errors of S and P_zz that mu_err implies where it was measured, 0 elsewhere (None: 0 at
-    every point); ``measured``: where mu_err was measured (None: nowhere).
+    every point), for the reader (the fit takes what it needs from mu_err, r_S and r_P: ``effective_variance``);
+    ``measured``: where mu_err was measured (None: nowhere).
     """
 
     model: str
@@ -281,11 +282,12 @@ def mu_i_from_scaling(data_s: ScalingData, data_p: ScalingData, model: str, dyna
 def _joined_marks(size: int, *marks: tuple[str, ...]) -> tuple[str, ...]:
     """Per point, the union of the ";"-joined marks of several observables (() when none is marked anywhere)."""
     given = [point_marks for point_marks in marks if point_marks]
+    if any(len(point_marks) != size for point_marks in given):
+        raise CollapseError(f"mu(I): marks given for {[len(point_marks) for point_marks in given]} points, not {size}")
     if not given:
         return ()
-    joined = tuple(";".join(sorted({mark for point in points for mark in point.split(";") if mark}))
-                   for points in zip(*given, strict=True))
-    return joined if len(joined) == size else ()
+    return tuple(";".join(sorted({mark for point in points for mark in point.split(";") if mark}))
+                 for points in zip(*given, strict=True))
 
 
 def _unique(values: list[Any], what: str, model: str) -> Any:
@@ -332,7 +334,8 @@ class MuIFit:
     Errors are the standard errors of ``curve_fit`` with absolute sigmas (I0's from that of ln I0, the fitted
     parameter); ``chi2``: sum of squared residuals over their (effective) variances, ``dof`` = n_points - 3;
     ``n_measured``: how many of the points have a measured mu_err (the others the uncorrelated bound, under which
-    chi2 comes out low); ``n_marked``: how many are marked, and ``marked_policy`` how they entered.
+    chi2 comes out low); ``n_marked``: how many flowing points are marked, and ``marked_policy`` how they
+    entered.
     """
 
     model: str

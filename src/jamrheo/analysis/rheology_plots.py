@@ -30,7 +30,8 @@ def mu_i_figure(datasets: Mapping[str, MuIData], fits: Mapping[str, MuIFit | Non
     """μ = S/P_zz against I (or J) per model, with the fit of ``fits[model]`` (None or absent: no curve).
 
     ``phi_j`` separates the filled (flowing) from the open symbols where a model has no fit (a fit's own φ_J
-    otherwise). Writes ``target`` as PNG and PDF; returns the two paths.
+    otherwise); a cross marks the marked points (``MuIData.marks``), with how the fit took them. Writes ``target``
+    as PNG and PDF; returns the two paths.
     """
     plt = _pyplot()
     figure, axes = plt.subplots(1, len(datasets), figsize=(5.0 * len(datasets), 4.2), squeeze=False)
@@ -46,6 +47,11 @@ def mu_i_figure(datasets: Mapping[str, MuIData], fits: Mapping[str, MuIFit | Non
                           yerr=data.mu_err[on][order], marker="o" if flowing else "s", markersize=3, capsize=1.5,
                           color=colours[float(phi)], markerfacecolor=colours[float(phi)] if flowing else "none",
                           linestyle="none", label=f"φ = {phi:g}")
+        marked = np.array([bool(marks) for marks in data.marks]) if data.marks else np.zeros(data.phi.size, bool)
+        if marked.any():
+            how = {"inflate": "errors x2 in the fit", "exclude": "left out of the fit", "keep": "fitted as they are"}
+            axis.plot(data.number[marked], data.mu[marked], linestyle="none", marker="x", markersize=4, color="k",
+                      label="marked" + (f" ({how[fit.marked_policy]})" if fit is not None else ""))
         detail = "no fit"
         if fit is not None:
             low, high = fit.number_range

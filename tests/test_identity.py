@@ -51,7 +51,14 @@ def test_a_changed_code_default_is_another_identity_and_its_checkpoint_is_refuse
 def test_a_checkpoint_of_another_physics_version_is_refused_with_what_to_do(tmp_path):
     checkpoint = checkpoint_of(CONFIG, tmp_path / "checkpoint.h5")
     header = read_checkpoint_header(checkpoint)
-    assert not header.stale and job_state(tmp_path) == ("pending", f"checkpoint at step {header.step}")
+    # where the run stands, in strain: step x dt x rate against the transient and the production
+    strain = header.step * CONFIG.time_step * CONFIG.rate
+    assert header.progress is not None and header.progress.strain == pytest.approx(strain)
+    one_step = CONFIG.time_step * CONFIG.rate  # the production is a whole number of steps
+    assert (header.progress.transient, header.progress.production) == pytest.approx((0.1, 0.3), abs=one_step)
+    assert header.progress.max_production is None and strain > 0.1  # left one chunk before the end: in production
+    assert not header.stale and job_state(tmp_path) == (
+        "pending", f"checkpoint at step {header.step}: strain {strain:.3g}: production {strain - 0.1:.3g} of 0.3")
     with h5py.File(checkpoint, "r+") as handle:
         assert int(handle.attrs["physics_version"]) == PHYSICS_VERSION
         assert int(handle.attrs["step"]) == header.step
@@ -174,3 +181,22 @@ def test_a_legacy_job_with_a_format_2_checkpoint_is_adopted_and_resumed_bit_for_
     summary = json.loads((Path(adopted.path) / "summary.json").read_text())
     expected = json.loads(json.dumps(physics(reference.summary)))  # through JSON, as the file went
     assert physics(summary) == expected
+
+
+def test_status_says_how_far_a_running_point_has_come_and_when_it_last_saved(tmp_path):
+    """A running point's detail: who runs it, its strain against the transient and the production to come (from
+    its last checkpoint) and that checkpoint's age."""
+    import re
+
+    from jamrheo.campaign.locks import RUNNING_LOCK, exclusive_lock
+
+    checkpoint = checkpoint_of(CONFIG, tmp_path / "checkpoint.h5")
+    in_transient = int(0.05 / (CONFIG.time_step * CONFIG.rate))  # strain 0.05 of the transient 0.1
+    with h5py.File(checkpoint, "r+") as handle:
+        handle.attrs["step"] = in_transient
+    with exclusive_lock(tmp_path / RUNNING_LOCK, {"pid": 4242, "host": "node7"}) as taken:
+        assert taken
+        state, detail = job_state(tmp_path)
+    assert state == "running"
+    assert re.fullmatch(r"pid 4242 on node7; strain 0\.05: transient 0\.05 of 0\.1, then production 0\.3, "
+                        r"checkpoint \d+ s ago", detail), detail

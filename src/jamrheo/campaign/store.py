@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -115,6 +116,43 @@ def summary_rule_changed(summary: dict[str, Any]) -> bool:
 
 
 @dataclass(frozen=True)
+class StrainProgress:
+    """How far a run has come, in strain: ``strain`` so far, of a ``transient`` and a production of
+    ``production`` (the current target, extensions included), which ``target_error`` may extend up to
+    ``max_production`` (None: no extension)."""
+
+    strain: float
+    transient: float
+    production: float
+    max_production: float | None
+
+    def describe(self) -> str:
+        """E.g. "strain 1.97: production 0.97 of 1.5 (extensible to 2.5)"; in the transient, its share and then the
+        production to come."""
+        extensible = self.max_production is not None and self.max_production > self.production * (1 + 1e-9)
+        production = f"{self.production:.3g}" + (f" (extensible to {self.max_production:g})" if extensible else "")
+        if self.strain < self.transient:
+            return (f"strain {self.strain:.3g}: transient {self.strain:.3g} of {self.transient:g}, then production "
+                    f"{production}")
+        return f"strain {self.strain:.3g}: production {self.strain - self.transient:.3g} of {production}"
+
+
+def _strain_progress(attributes: dict[str, Any]) -> StrainProgress | None:
+    """From a checkpoint's attributes: the step times the step it is counted in (the production step once an
+    overlap-rule run has switched, ``production_dt``) times the rate."""
+    try:
+        config = json.loads(attributes["config"])
+        step = float(attributes.get("production_dt", config["dt"]))
+        rate = float(config["rate"])
+        max_strain = config.get("max_strain")
+        return StrainProgress(strain=int(attributes["step"]) * step * rate, transient=float(config["transient"]),
+                              production=int(attributes["production_steps"]) * step * rate,
+                              max_production=None if max_strain is None else float(max_strain))
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+@dataclass(frozen=True)
 class CheckpointHeader:
     """What ``status`` and ``sweep`` need of a checkpoint, read in one opening of the file."""
 
@@ -124,6 +162,8 @@ class CheckpointHeader:
     production_numbering: bool
     #: it holds an overlap-rule step that today's rule would not set (``time_step.rule_changed``)
     rule_changed: bool
+    #: where the run stands, in strain (None where the checkpoint's configuration cannot be read)
+    progress: StrainProgress | None = None
 
     @property
     def stale(self) -> bool:
@@ -150,7 +190,8 @@ def read_checkpoint_header(path: Path) -> CheckpointHeader:
             changed = False
     return CheckpointHeader(step=int(attributes["step"]),
                             physics_version=int(attributes.get("physics_version", UNRECORDED_PHYSICS_VERSION)),
-                            production_numbering="production_dt" in attributes, rule_changed=changed)
+                            production_numbering="production_dt" in attributes, rule_changed=changed,
+                            progress=_strain_progress(attributes))
 
 
 def _identity_key(identity: dict[str, Any]) -> str:
@@ -328,11 +369,29 @@ def point_statuses(campaign: Campaign) -> list[PointStatus]:
 
 
 def _running_detail(directory: Path) -> str:
+    """Who runs the point and, from its last checkpoint, how far it has come and how long ago that was saved."""
     try:
         info = json.loads((directory / RUNNING_LOCK).read_text())
-        return f"pid {info['pid']} on {info['host']}"
+        who = f"pid {info['pid']} on {info['host']}"
     except (OSError, ValueError, KeyError):
-        return ""
+        who = ""
+    checkpoint = directory / CHECKPOINT
+    try:
+        header = read_checkpoint_header(checkpoint)
+        age = time.time() - checkpoint.stat().st_mtime
+    except (OSError, KeyError, TypeError, ValueError):  # none yet, or being replaced
+        return who
+    if header.progress is None:
+        return who
+    return "; ".join(part for part in (who, f"{header.progress.describe()}, checkpoint {_ago(age)} ago") if part)
+
+
+def _ago(seconds: float) -> str:
+    if seconds < 90:
+        return f"{max(seconds, 0):.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 def _checkpoint_detail(path: Path) -> str:
@@ -346,4 +405,5 @@ def _checkpoint_detail(path: Path) -> str:
     if header.rule_changed:
         return f"checkpoint whose {RULE_CHANGED.removeprefix('its ')}: --recompute-stale discards it"
     numbering = " (in production's step numbering)" if header.production_numbering else ""
-    return f"checkpoint at step {header.step}{numbering}"
+    progress = f": {header.progress.describe()}" if header.progress is not None else ""
+    return f"checkpoint at step {header.step}{numbering}{progress}"

@@ -232,7 +232,7 @@ def test_results_and_checkpoints_of_an_earlier_form_of_the_rule_are_stale(tmp_pa
     simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
     assert load_checkpoint(checkpoint, config).switch_step is not None
     assert not read_checkpoint_header(checkpoint).rule_changed
-    assert job_state(checkpoint.parent)[1].endswith(" (in production's step numbering)")
+    assert " (in production's step numbering): strain " in job_state(checkpoint.parent)[1]
     with h5py.File(checkpoint, "a") as handle:
         taken = json.loads(handle.attrs["overlap_step"])
         handle.attrs["overlap_step"] = json.dumps({**taken, "dt": 2.0 * taken["dt"]})

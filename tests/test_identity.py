@@ -200,3 +200,12 @@ def test_status_says_how_far_a_running_point_has_come_and_when_it_last_saved(tmp
     assert state == "running"
     assert re.fullmatch(r"pid 4242 on node7; strain 0\.05: transient 0\.05 of 0\.1, then production 0\.3, "
                         r"checkpoint \d+ s ago", detail), detail
+
+
+def test_strain_progress_reads_in_words():
+    from jamrheo.campaign.store import StrainProgress
+
+    assert StrainProgress(1.97, 1.0, 1.5, 2.5).describe() == "strain 1.97: production 0.97 of 1.5 (extensible to 2.5)"
+    assert StrainProgress(2.6, 1.0, 2.5, 2.5).describe() == "strain 2.6: production 1.6 of 2.5"  # at the cap
+    # a switch to the production step a fraction of a step past the transient's end is no production yet
+    assert StrainProgress(1.0 + 1e-9, 1.0, 1.5, None).describe() == "strain 1: production 0 of 1.5"

@@ -233,6 +233,11 @@ def test_results_and_checkpoints_of_an_earlier_form_of_the_rule_are_stale(tmp_pa
     assert load_checkpoint(checkpoint, config).switch_step is not None
     assert not read_checkpoint_header(checkpoint).rule_changed
     assert " (in production's step numbering): strain " in job_state(checkpoint.parent)[1]
+    # counted in the production step after the switch, the header's strain is the run's own
+    progress = read_checkpoint_header(checkpoint).progress
+    assert progress is not None
+    assert progress.strain == pytest.approx(load_checkpoint(checkpoint, config).simulation.strain, rel=1e-9)
+    assert progress.production == pytest.approx(config.strain, rel=1e-3)
     with h5py.File(checkpoint, "a") as handle:
         taken = json.loads(handle.attrs["overlap_step"])
         handle.attrs["overlap_step"] = json.dumps({**taken, "dt": 2.0 * taken["dt"]})

@@ -134,7 +134,9 @@ class StrainProgress:
         if self.strain < self.transient:
             return (f"strain {self.strain:.3g}: transient {self.strain:.3g} of {self.transient:g}, then production "
                     f"{production}")
-        return f"strain {self.strain:.3g}: production {self.strain - self.transient:.3g} of {production}"
+        # an overlap-rule run switches at the transient's end to within a step: none of that shows as production
+        done = self.strain - self.transient if self.strain - self.transient > 1e-6 * self.production else 0.0
+        return f"strain {self.strain:.3g}: production {done:.3g} of {production}"
 
 
 def _strain_progress(attributes: dict[str, Any]) -> StrainProgress | None:
@@ -148,7 +150,7 @@ def _strain_progress(attributes: dict[str, Any]) -> StrainProgress | None:
         return StrainProgress(strain=int(attributes["step"]) * step * rate, transient=float(config["transient"]),
                               production=int(attributes["production_steps"]) * step * rate,
                               max_production=None if max_strain is None else float(max_strain))
-    except (KeyError, TypeError, ValueError):
+    except (KeyError, TypeError, ValueError, OverflowError):
         return None
 
 
@@ -379,7 +381,7 @@ def _running_detail(directory: Path) -> str:
     try:
         header = read_checkpoint_header(checkpoint)
         age = time.time() - checkpoint.stat().st_mtime
-    except (OSError, KeyError, TypeError, ValueError):  # none yet, or being replaced
+    except (OSError, KeyError, TypeError, ValueError, RuntimeError):  # none yet, replaced meanwhile, or damaged
         return who
     if header.progress is None:
         return who
@@ -397,7 +399,7 @@ def _ago(seconds: float) -> str:
 def _checkpoint_detail(path: Path) -> str:
     try:
         header = read_checkpoint_header(path)
-    except (OSError, KeyError, TypeError, ValueError):
+    except (OSError, KeyError, TypeError, ValueError, RuntimeError):  # RuntimeError: h5py's unmapped HDF5 errors
         return f"{path} is unreadable: the sweep will fail the point; --retry-failed starts it again from scratch"
     if header.physics_version != PHYSICS_VERSION:
         return (f"checkpoint of physics version {header.physics_version} (this is {PHYSICS_VERSION}): "

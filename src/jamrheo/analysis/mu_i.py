@@ -201,10 +201,9 @@ class MuIData:
 
     ``relative_s``, ``relative_p``: dS/S and dP_zz/P_zz (for the effective variance of the fit); ``marks``: the
     marks of S, P_zz and (from ``mu_i_data``) the measured friction joined (``analysis.table``), "" for an
-    unmarked point; ``error_correlation``: the
-    correlation of the errors of S and P_zz that mu_err implies where it was measured, 0 elsewhere (None: 0 at
-    every point), for the reader (the fit takes what it needs from mu_err, r_S and r_P: ``effective_variance``);
-    ``measured``: where mu_err was measured (None: nowhere).
+    unmarked point; ``error_correlation``: the correlation of the errors of S and P_zz that mu_err implies where
+    it was measured, 0 elsewhere (None: 0 at every point), for the reader (the fit takes what it needs from
+    mu_err, r_S and r_P: ``effective_variance``); ``measured``: where mu_err was measured (None: nowhere).
     """
 
     model: str

@@ -201,9 +201,7 @@ class MuIData:
 
     ``relative_s``, ``relative_p``: dS/S and dP_zz/P_zz (for the effective variance of the fit); ``marks``: the
     marks of S, P_zz and (from ``mu_i_data``) the measured friction joined (``analysis.table``), "" for an
-    unmarked point; ``error_correlation``: the correlation of the errors of S and P_zz that mu_err implies where
-    it was measured, 0 elsewhere (None: 0 at every point), for the reader (the fit takes what it needs from
-    mu_err, r_S and r_P: ``effective_variance``); ``measured``: where mu_err was measured (None: nowhere).
+    unmarked point; ``measured``: where mu_err was measured (None: nowhere).
     """
 
     model: str
@@ -217,8 +215,24 @@ class MuIData:
     relative_s: FloatArray
     relative_p: FloatArray
     marks: tuple[str, ...] = ()
-    error_correlation: FloatArray | None = None
     measured: NDArray[np.bool_] | None = None
+
+    @property
+    def marked_points(self) -> NDArray[np.bool_]:
+        """Per point, whether it carries a mark."""
+        return np.array([bool(marks) for marks in self.marks]) if self.marks else np.zeros(self.phi.size, bool)
+
+    @property
+    def error_correlation(self) -> FloatArray:
+        """The correlation of the errors of S and P_zz that mu_err implies where it was measured (clipped to
+        [-1, 1]), 0 elsewhere; for the reader: the fit takes what it needs from mu_err, r_S and r_P
+        (``effective_variance``)."""
+        if self.measured is None:
+            return np.zeros_like(self.mu)
+        r_s, r_p = self.relative_s, self.relative_p
+        with np.errstate(divide="ignore", invalid="ignore"):
+            implied = (r_s**2 + r_p**2 - (self.mu_err / self.mu) ** 2) / (2.0 * r_s * r_p)
+        return np.where(self.measured & np.isfinite(implied), np.clip(implied, -1.0, 1.0), 0.0)
 
     @property
     def symbol(self) -> str:
@@ -262,20 +276,15 @@ def mu_i_from_scaling(data_s: ScalingData, data_p: ScalingData, model: str, dyna
     density = material_density() if density is None else density
     mu, mu_err, number, number_err = rheology_numbers(
         data_s.rate, data_s.value, data_s.error, data_p.value, data_p.error, dynamics, d_mean, density, zeta_b)
-    relative_s, relative_p = data_s.error / data_s.value, data_p.error / data_p.value
-    correlation = np.zeros_like(mu)
     measured = np.zeros(mu.shape, dtype=bool)
     if friction is not None:
         if any(np.shape(values) != mu.shape for values in friction):
             raise CollapseError(f"mu(I), {model}: friction is not given at the points of S and P_zz "
                                 f"({[np.shape(values) for values in friction]} for {mu.shape})")
         mu, mu_err, measured = _with_measured(mu, mu_err, *friction)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            implied = (relative_s**2 + relative_p**2 - (mu_err / mu) ** 2) / (2.0 * relative_s * relative_p)
-        correlation = np.where(measured & np.isfinite(implied), np.clip(implied, -1.0, 1.0), 0.0)
     marks = _joined_marks(data_s.phi.size, data_s.marks, data_p.marks)
-    return MuIData(model, dynamics, data_s.phi, data_s.rate, mu, mu_err, number, number_err, relative_s, relative_p,
-                   marks, correlation, measured)
+    return MuIData(model, dynamics, data_s.phi, data_s.rate, mu, mu_err, number, number_err,
+                   data_s.error / data_s.value, data_p.error / data_p.value, marks, measured)
 
 
 def _joined_marks(size: int, *marks: tuple[str, ...]) -> tuple[str, ...]:
@@ -311,10 +320,10 @@ def mu_i_data(rows: list[dict[str, Any]], model: str, dynamics: str | None = Non
     dynamics = check_dynamics(dynamics) if dynamics is not None else table_dynamics
     diameters, fraction = _unique([_geometry(row) for row in chosen], "diameters or large_fraction", model)
     dimension, drag = _unique([_system(row, zeta_b) for row in chosen], "dim or drag", model)
-    # in the order of scaling_data's rows: the model's runs combined, sorted by (phi, rate)
+    # the model's runs combined once, sorted by (phi, rate); scaling_data passes combined rows through in that order
     combined = combine_runs(chosen)
-    data = mu_i_from_scaling(scaling_data(rows, model, "shear_stress"), scaling_data(rows, model, "pressure_zz"),
-                             model, dynamics, mean_diameter(tuple(diameters), fraction),
+    shear, pressure = (scaling_data(combined, model, observable) for observable in ("shear_stress", "pressure_zz"))
+    data = mu_i_from_scaling(shear, pressure, model, dynamics, mean_diameter(tuple(diameters), fraction),
                              material_density(tuple(diameters), int(dimension)), float(drag),
                              _measured_friction(combined))
     marks = _joined_marks(data.phi.size, data.marks, observable_marks(combined, "friction"))
@@ -421,7 +430,7 @@ def fit_mu_i(data: MuIData, phi_j: float = 0.646, x_errors: bool = True, marked:
     """
     if marked not in MARKED_POLICIES:
         raise CollapseError(f"marked: must be one of {', '.join(MARKED_POLICIES)} (got {marked!r})")
-    is_marked = np.array([bool(marks) for marks in data.marks]) if data.marks else np.zeros(data.phi.size, bool)
+    is_marked = data.marked_points
     flowing = data.phi < phi_j
     n_marked = int(np.count_nonzero(is_marked & flowing))
     if marked == "exclude":

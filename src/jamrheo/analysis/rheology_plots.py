@@ -47,7 +47,7 @@ def mu_i_figure(datasets: Mapping[str, MuIData], fits: Mapping[str, MuIFit | Non
                           yerr=data.mu_err[on][order], marker="o" if flowing else "s", markersize=3, capsize=1.5,
                           color=colours[float(phi)], markerfacecolor=colours[float(phi)] if flowing else "none",
                           linestyle="none", label=f"φ = {phi:g}")
-        marked = np.array([bool(marks) for marks in data.marks]) if data.marks else np.zeros(data.phi.size, bool)
+        marked = data.marked_points
         if marked.any():
             how = {"inflate": "errors x2 in the fit", "exclude": "left out of the fit", "keep": "fitted as they are"}
             axis.plot(data.number[marked], data.mu[marked], linestyle="none", marker="x", markersize=4, color="k",

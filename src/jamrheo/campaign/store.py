@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -385,12 +386,16 @@ def _running_detail(directory: Path) -> str:
         return who
     if header.progress is None:
         return who
-    return "; ".join(part for part in (who, f"{header.progress.describe()}, checkpoint {_ago(age)} ago") if part)
+    saved = f"checkpoint {format_duration(max(age, 0.0))} ago"  # a file time a little ahead of this clock reads 0 s
+    return "; ".join(part for part in (who, f"{header.progress.describe()}, {saved}") if part)
 
 
-def _ago(seconds: float) -> str:
+def format_duration(seconds: float) -> str:
+    """A duration for people: seconds below 90 s, minutes below 90 min, else hours; "?" when not finite."""
+    if not math.isfinite(seconds):
+        return "?"
     if seconds < 90:
-        return f"{max(seconds, 0):.0f} s"
+        return f"{seconds:.0f} s"
     if seconds < 5400:
         return f"{seconds / 60:.0f} min"
     return f"{seconds / 3600:.1f} h"

@@ -41,6 +41,7 @@ from jamrheo.campaign import (
     SWEEP_LOCK,
     SweepReport,
     adopt_legacy_jobs,
+    format_duration,
     job_state,
     load_campaign,
     lock_is_held,
@@ -211,16 +212,6 @@ def plan_reproduction(
 
 # --- progress --------------------------------------------------------------------------------------------------------
 
-def _duration(seconds: float) -> str:
-    if not math.isfinite(seconds):
-        return "?"
-    if seconds < 90:
-        return f"{seconds:.0f} s"
-    if seconds < 5400:
-        return f"{seconds / 60:.0f} min"
-    return f"{seconds / 3600:.1f} h"
-
-
 class _Progress:
     """One bar for the whole reproduction: points done / total of the campaign, running and failed points, and an
     ETA from the cost model (``presets.point_seconds``, upper bound), calibrated by the wall time of the finished
@@ -274,7 +265,7 @@ class _Progress:
             calibration = sum(wall for wall, _ in self._measured) / sum(estimate for _, estimate in self._measured)
             basis = f"cost model x {calibration:.2f} from {len(self._measured)} finished"
         eta = max(sum(remaining) / self._workers, max(remaining, default=0.0)) * calibration
-        self._bar.set_postfix_str(f"running {running}, failed {failed}, ETA {_duration(eta)} ({basis})",
+        self._bar.set_postfix_str(f"running {running}, failed {failed}, ETA {format_duration(eta)} ({basis})",
                                   refresh=False)
 
     def refresh(self) -> None:
@@ -525,7 +516,7 @@ def sweep_wall_time(sessions: list[dict[str, Any]]) -> str:
     unrecorded = sum("sweep_wall_seconds" not in entry for entry in sessions)
     interrupted = sum(bool(entry.get("interrupted")) for entry in sessions)
     stopped = sum(bool(entry.get("stopped_early")) and not entry.get("interrupted") for entry in sessions)
-    text = f"{_duration(last)} this session, {_duration(total)} in all ({len(sessions)} session(s)"
+    text = f"{format_duration(last)} this session, {format_duration(total)} in all ({len(sessions)} session(s)"
     if interrupted:
         text += f"; {interrupted} interrupted (Ctrl-C), counted in full"
     if stopped:

@@ -105,6 +105,42 @@ def test_a_truncated_results_table_is_refused_with_its_line(finished_campaign):
     assert "truncated or damaged" in result.stderr
 
 
+def test_a_damaged_time_series_is_one_line_from_window(finished_campaign, tmp_path):
+    (_, damaged), _ = load_campaign(finished_campaign).jobs()
+    series = Path(damaged.path) / "timeseries.h5"
+    series.write_bytes(b"\x89HDF\r\n\x1a\n" + b"\x00" * 100)
+    result = run_cli("window", str(finished_campaign), "--out", str(tmp_path / "late.csv"))
+    assert_no_traceback(result)
+    assert result.returncode == 2 and str(series) in result.stderr and "delete its summary.json" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "late.csv").exists()
+
+
+def hdf5_runtime_error(*_, **__):
+    # h5py raises RuntimeError for the HDF5 errors it does not map to OSError (about 4 in 10 random corruptions
+    # of a file's first 4 KiB here: io.UNREADABLE_HDF5_ERRORS)
+    raise RuntimeError("Unable to get attribute (wrong B-tree signature)")
+
+
+def test_a_checkpoint_that_h5py_reads_with_a_runtime_error_is_a_named_checkpoint_error(tmp_path, monkeypatch):
+    import h5py
+
+    from jamrheo.campaign.store import job_state
+    from jamrheo.campaign.sweep import _checkpoint_is_stale
+    from jamrheo.run import CheckpointError
+
+    config = RunConfig(n=60, phi=0.6, rate=2e-2, strain=0.3, transient=0.1)
+    checkpoint = tmp_path / "checkpoint.h5"
+    simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+    (tmp_path / "summary.json").unlink(missing_ok=True)
+    monkeypatch.setattr(h5py, "File", hdf5_runtime_error)
+    with pytest.raises(CheckpointError, match=r"corrupt or truncated checkpoint \(RuntimeError") as raised:
+        load_checkpoint(checkpoint, config)
+    assert str(checkpoint) in str(raised.value)
+    assert _checkpoint_is_stale(tmp_path) is False  # the sweep submits it and the worker fails it by name
+    state, detail = job_state(tmp_path)
+    assert state == "pending" and f"{checkpoint} is unreadable" in detail
+
+
 def no_space_left(*_):
     raise OSError(errno.ENOSPC, "No space left on device")
 

@@ -11,7 +11,7 @@ from jamrheo.analysis.collapse import CollapseError
 from jamrheo.analysis.strain_windows import production_window, windowed_rows
 from jamrheo.campaign import load_campaign
 from jamrheo.io import read_timeseries
-from jamrheo.statistics import time_average
+from jamrheo.statistics import ratio_average, time_average
 from tiny_campaigns import TWO_POINTS, run_cli
 
 
@@ -30,9 +30,11 @@ def test_the_whole_window_is_the_summary_and_halves_are_the_halves(campaign):
         results = {float(row["phi"]): row for row in csv.DictReader(handle)}
     for row in whole:
         # the window [0, 1] is the production run: the same estimator on the same samples
-        for name in ("shear_stress", "pressure_zz", "temperature"):
+        for name in ("shear_stress", "pressure_zz", "temperature", "friction"):
             assert row[name] == pytest.approx(float(results[row["phi"]][name]), rel=1e-12)
             assert row[f"{name}_err"] == pytest.approx(float(results[row["phi"]][f"{name}_err"]), rel=1e-12)
+            if name == "friction":
+                continue
             # the window's own blocking error, recomputed (over [0, 1]: the run's)
             assert row[f"{name}_err_blocking"] == pytest.approx(
                 float(results[row["phi"]][f"{name}_err_blocking"]), rel=1e-12)
@@ -54,6 +56,11 @@ def test_the_whole_window_is_the_summary_and_halves_are_the_halves(campaign):
         expected = time_average(series["shear_stress"][window]).mean
         (row,) = [row for row in late if row["phi"] == config.phi]
         assert row["shear_stress"] == pytest.approx(expected, rel=1e-12)
+        # mu of the window: the ratio of the window's own series, with the error of the ratio (its covariance in)
+        friction = ratio_average(series["shear_stress"][window], series["pressure_zz"][window])
+        assert row["friction"] == pytest.approx(friction.mean, rel=1e-12)
+        assert row["friction_err"] == pytest.approx(friction.error, rel=1e-12)
+        assert row["mu"] == row["friction"] and row["mu_err_method"] == "time series"
 
 
 def test_bad_windows_and_missing_series_are_refused(campaign, tmp_path):

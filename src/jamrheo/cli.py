@@ -412,7 +412,9 @@ def _step_bias(arguments: argparse.Namespace) -> int:
         message = f"{_STEP_BIAS_FLAGS.get(parameter, parameter)}:{rest}"
         print(f"jamrheo: error: {message}", file=sys.stderr)
         return 2
-    except (OSError, KeyError) as error:  # a damaged branch file in --out (branch_time_steps names a damaged start.h5)
+    # a damaged branch file in --out: what h5py raises for one (io.UNREADABLE_HDF5_ERRORS); a damaged start.h5 is
+    # named by branch_time_steps itself
+    except (OSError, KeyError, RuntimeError) as error:
         print(f"jamrheo: error: --out: a file of the check there is unreadable ({type(error).__name__}: {error}); "
               "empty the folder to start again", file=sys.stderr)
         return 2

@@ -364,7 +364,7 @@ def load_checkpoint(path: Path, config: RunConfig) -> _Progress:
         return _read_checkpoint(path, config, remedy)
     except CheckpointError:
         raise
-    except (OSError, KeyError, ValueError, TypeError) as error:  # h5py raises OSError for a damaged file
+    except io.UNREADABLE_HDF5_ERRORS as error:
         raise CheckpointError(f"{path}: corrupt or truncated checkpoint ({type(error).__name__}: {error}); "
                               f"{remedy}") from None
 

@@ -8,8 +8,10 @@ the production strain fraction [F0, F1] of each run: mean and error from ``stati
 estimator as the run's own summary), "unconverged" marks where that window's error has not converged. The
 stationarity check of the whole run is not redone for a window (its ``stationarity.*`` columns are dropped), and
 the run's other statistics of its whole production (other averages, blocking errors, correlation strains,
-flags) are dropped too: what remains is the run's inputs and metadata, and the window's S, P_zz and T with their
-errors, blocking errors and correlation strains. Needs each finished point's ``timeseries.h5`` (a store whose
+flags) are dropped too: what remains is the run's inputs and metadata, the window's S, P_zz and T with their
+errors, blocking errors and correlation strains, and its friction mu = S / P_zz with the error of the ratio of the
+window's two series (``statistics.ratio_average``, as in the run's own summary), so that mu(I) from a window has
+measured errors rather than the uncorrelated bound. Needs each finished point's ``timeseries.h5`` (a store whose
 series were not kept, such as a committed one, has only its summaries).
 """
 
@@ -23,10 +25,12 @@ from typing import Any
 import numpy as np
 
 from jamrheo.analysis.collapse import CollapseError
+from jamrheo.analysis.mu_i import add_mu_i_columns
 from jamrheo.analysis.table import COMBINED, OBSERVABLES, combine_runs
 from jamrheo.campaign.results import finished_runs, write_table
 from jamrheo.campaign.store import Campaign
-from jamrheo.statistics import time_average
+from jamrheo.io import UNREADABLE_HDF5_ERRORS
+from jamrheo.statistics import ratio_average, time_average
 
 TIMESERIES_FILE = "timeseries.h5"
 #: Fewest samples a window may hold (the error estimate needs some autocorrelation times of data).
@@ -62,16 +66,23 @@ def production_window(steps: np.ndarray, strains: np.ndarray, production_first_s
 def _read_series(directory: Path) -> tuple[dict[str, np.ndarray], int]:
     import h5py
 
-    with h5py.File(directory / TIMESERIES_FILE, "r") as handle:
-        names = ("step", "strain", *OBSERVABLES)
-        return {name: np.asarray(handle[name]) for name in names}, int(handle.attrs["production_first_step"])
+    path = directory / TIMESERIES_FILE
+    try:
+        with h5py.File(path, "r") as handle:
+            names = ("step", "strain", *OBSERVABLES)
+            return {name: np.asarray(handle[name]) for name in names}, int(handle.attrs["production_first_step"])
+    except UNREADABLE_HDF5_ERRORS as error:
+        raise CollapseError(f"{path}: damaged or incomplete time series ({type(error).__name__}: {error}); to "
+                            "compute that point again, delete its summary.json and run the sweep") from None
 
 
 def windowed_rows(campaign: Campaign, start: float, end: float) -> tuple[list[dict[str, Any]], int]:
     """Rows of a results table (seeds combined, ``analysis.table.combine_runs``) with S, P_zz and T averaged over
     the production fraction [start, end] of each finished run; and the number of finished runs skipped for want of
-    a time series. Raises ValueError for a window outside 0 <= start < end <= 1, CollapseError when no run has a
-    time series or a window holds fewer than MIN_WINDOW_SAMPLES samples."""
+    a time series. Each row has ``friction`` and ``friction_err`` of the window, and the ``mu`` and number columns
+    of ``results.csv`` from them (``analysis.mu_i.add_mu_i_columns``). Raises ValueError for a window outside
+    0 <= start < end <= 1, CollapseError when no run has a time series, a time series is damaged or a window holds
+    fewer than MIN_WINDOW_SAMPLES samples."""
     if not (math.isfinite(start) and math.isfinite(end) and 0.0 <= start < end <= 1.0):
         raise ValueError(f"--from, --to: need 0 <= from < to <= 1 (got {start}, {end})")
     rows, skipped = [], 0
@@ -94,6 +105,10 @@ def windowed_rows(campaign: Campaign, start: float, end: float) -> tuple[list[di
                              f"{name}_correlation_strain": average.tau * strain_per_sample})
             if not average.converged:
                 unconverged.append(name)
+        friction = ratio_average(series["shear_stress"][window], series["pressure_zz"][window])
+        windowed.update({"friction": friction.mean, "friction_err": friction.error})
+        if not friction.converged:
+            unconverged.append("friction")
         windowed["errors_unconverged"] = json.dumps(unconverged)
         windowed["window"] = json.dumps([start, end])
         windowed["window_samples"] = int(np.count_nonzero(window))
@@ -101,7 +116,7 @@ def windowed_rows(campaign: Campaign, start: float, end: float) -> tuple[list[di
     if not rows:
         raise CollapseError(f"{campaign.root}: no finished point has its {TIMESERIES_FILE} (only summaries were "
                             "kept): windows need the time series")
-    return combine_runs(rows), skipped
+    return add_mu_i_columns(combine_runs(rows)), skipped
 
 
 def write_windowed_table(campaign: Campaign, start: float, end: float, target: Path) -> tuple[Path, int, int]:

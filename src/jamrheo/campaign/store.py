@@ -175,7 +175,7 @@ class CheckpointHeader:
 
 
 def read_checkpoint_header(path: Path) -> CheckpointHeader:
-    """The header of a checkpoint; OSError, KeyError, TypeError or ValueError for an unreadable one, or one
+    """The header of a checkpoint; one of ``io.UNREADABLE_HDF5_ERRORS`` for an unreadable one, or one
     without a readable step or physics version (loading it then fails the point with the reason). A stored
     overlap step or configuration that cannot be read back counts as no rule change: loading reports it."""
     import h5py
@@ -382,7 +382,7 @@ def _running_detail(directory: Path) -> str:
     try:
         header = read_checkpoint_header(checkpoint)
         age = time.time() - checkpoint.stat().st_mtime
-    except (OSError, KeyError, TypeError, ValueError, RuntimeError):  # none yet, replaced meanwhile, or damaged
+    except io.UNREADABLE_HDF5_ERRORS:  # none yet, replaced meanwhile, or damaged
         return who
     if header.progress is None:
         return who
@@ -404,7 +404,7 @@ def format_duration(seconds: float) -> str:
 def _checkpoint_detail(path: Path) -> str:
     try:
         header = read_checkpoint_header(path)
-    except (OSError, KeyError, TypeError, ValueError, RuntimeError):  # RuntimeError: h5py's unmapped HDF5 errors
+    except io.UNREADABLE_HDF5_ERRORS:
         return f"{path} is unreadable: the sweep will fail the point; --retry-failed starts it again from scratch"
     if header.physics_version != PHYSICS_VERSION:
         return (f"checkpoint of physics version {header.physics_version} (this is {PHYSICS_VERSION}): "

@@ -318,7 +318,7 @@ def _checkpoint_is_stale(directory: Path) -> bool:
         return False
     try:
         return read_checkpoint_header(directory / CHECKPOINT).stale
-    except (OSError, KeyError, TypeError, ValueError):
+    except io.UNREADABLE_HDF5_ERRORS:  # loading it in the worker fails the point, naming the file
         return False
 
 

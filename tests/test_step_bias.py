@@ -3,6 +3,7 @@ the branch point is the run's own state, resumable, and bad input refused in one
 
 import json
 import math
+import shutil
 
 import numpy as np
 import pytest
@@ -123,6 +124,66 @@ def test_a_rerun_reads_the_finished_branches_and_runs_only_new_factors(branches,
     again = branch_time_steps(config, [0.25, 0.5, 1.0, 1.25, 2.0], SPAN, out, EVERY, progress=False)
     assert advanced == [1.25]
     assert [row for row in again.rows() if row["factor"] != 1.25] == result.rows()
+
+
+class Interrupted(Exception):
+    """Stands for the end of a sitting (a killed process) in the middle of the transient."""
+
+
+def test_an_interrupted_transient_continues_from_its_save_to_the_same_branch_point(branches, tmp_path, monkeypatch):
+    """The transient is saved while it runs; a second call continues it from the save, and on one thread the
+    branch point and the branches are bit for bit those of an uninterrupted call."""
+    config, _, uninterrupted = branches
+    out = tmp_path / "out"
+    saved_steps = []
+    original = step_bias_module.save_checkpoint
+
+    def saving_then_killed(path, config, state):
+        original(path, config, state)
+        if path.name == step_bias_module.TRANSIENT_FILE:
+            saved_steps.append(state.simulation.step)
+            if len(saved_steps) == 3:
+                raise Interrupted
+
+    with monkeypatch.context() as patch:
+        patch.setattr(step_bias_module, "save_checkpoint", saving_then_killed)
+        with pytest.raises(Interrupted):
+            branch_time_steps(config, [0.5, 1.0], SPAN, out, EVERY, progress=False, checkpoint_seconds=1e-9)
+    assert (out / "transient.h5").exists() and not (out / "start.h5").exists()
+    assert 0 < saved_steps[-1] < config.transient_steps
+    damaged = tmp_path / "damaged"
+    shutil.copytree(out, damaged)
+    (damaged / "transient.h5").write_bytes(b"\x89HDF\r\n\x1a\n" + b"\x00" * 100)
+    with pytest.raises(StepBiasError, match=r"^out: its transient.h5 cannot be resumed .*delete it"):
+        branch_time_steps(config, [0.5, 1.0], SPAN, damaged, EVERY, progress=False)
+
+    started = []
+    original_start = step_bias_module.start_state
+    monkeypatch.setattr(step_bias_module, "start_state", lambda *a: started.append(1) or original_start(*a))
+    resumed = branch_time_steps(config, [0.5, 1.0], SPAN, out, EVERY, progress=False)
+    assert not started  # continued from the save, not from the start
+    assert not (out / "transient.h5").exists() and (out / "start.h5").exists()
+    assert resumed.start_strain == uninterrupted.start_strain
+    for factor in (0.5, 1.0):
+        mine = next(branch for branch in resumed.branches if branch.factor == factor)
+        theirs = next(branch for branch in uninterrupted.branches if branch.factor == factor)
+        for name in ("shear_stress", "pressure_zz", "temperature"):
+            np.testing.assert_array_equal(mine.series[name], theirs.series[name])
+
+
+def test_a_transient_save_without_its_inputs_is_refused(tmp_path):
+    config = RunConfig(**DENSE)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "step_bias_inputs.json").write_text("{}")
+    with pytest.raises(StepBiasError, match="holds a step-bias check of other inputs"):
+        branch_time_steps(config, [0.5, 1.0], SPAN, out, EVERY, progress=False)
+    (out / "step_bias_inputs.json").unlink()
+    (out / "transient.h5").write_bytes(b"\x89HDF\r\n\x1a\n" + b"\x00" * 100)
+    with pytest.raises(StepBiasError, match="holds step-bias files of no recorded inputs"):
+        branch_time_steps(config, [0.5, 1.0], SPAN, out, EVERY, progress=False)
+    with pytest.raises(StepBiasError, match="checkpoint_seconds: must be a wall time > 0"):
+        branch_time_steps(config, [0.5, 1.0], SPAN, tmp_path / "other", EVERY, progress=False, checkpoint_seconds=0)
 
 
 def test_the_files_hold_the_table_and_the_figure(branches, tmp_path):

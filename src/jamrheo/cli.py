@@ -85,6 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
                                 "the point's transient, run first)")
     step_bias.add_argument("--out", type=Path, default=Path("jamrheo-step-bias"),
                            help="output directory (default ./jamrheo-step-bias); a rerun continues there")
+    step_bias.add_argument("--checkpoint-seconds", type=float, default=600.0,
+                           help="wall time between saves of the transient in --out (default 600); a rerun continues it")
     step_bias.add_argument("--quiet", action="store_true", help="no progress bar")
 
     sweep = commands.add_parser("sweep", help="run every unfinished state point of a campaign.toml")
@@ -386,7 +388,7 @@ def _analyze(arguments: argparse.Namespace, with_report: bool) -> int:
 #: StepBiasError names API parameters; the command's flags for them
 _STEP_BIAS_FLAGS = {"factors": "--factors", "branch_strain": "--branch-strain", "out": "--out",
                     "start_from": "--start-from", "sample_every": "--branch-sample-every", "dt_rule": "--dt-rule",
-                    "transient": "--transient"}
+                    "transient": "--transient", "checkpoint_seconds": "--checkpoint-seconds"}
 
 
 def _step_bias(arguments: argparse.Namespace) -> int:
@@ -405,7 +407,8 @@ def _step_bias(arguments: argparse.Namespace) -> int:
         return 2
     try:
         result = branch_time_steps(config, factors, arguments.branch_strain, arguments.out,
-                                   arguments.branch_sample_every, arguments.start_from, progress=not arguments.quiet)
+                                   arguments.branch_sample_every, arguments.start_from, progress=not arguments.quiet,
+                                   checkpoint_seconds=arguments.checkpoint_seconds)
     except StepBiasError as error:
         parameter, _, rest = str(error).partition(":")
         rest = rest.replace("sample_every", _STEP_BIAS_FLAGS["sample_every"])

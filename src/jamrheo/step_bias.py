@@ -24,11 +24,12 @@ What this does not measure: the shift of a long-time mean by the step (the invar
 statistics of events rarer than the branch span (large rearrangements). Independent runs compared with ``jamrheo
 compare`` test those, to their statistical errors.
 
-Resumable at the granularity of a branch: the branch point is saved as ``start.h5`` (a run checkpoint) and each
-finished branch as ``branch-<factor>.h5``, beside the inputs they belong to (``step_bias_inputs.json``). A second
-call with the same inputs reads them and runs only the factors it lacks; other inputs are refused. The transient
-before the branch point is not checkpointed: for a long one, run the point with ``jamrheo run`` and branch its
-checkpoint (``start_from``).
+Resumable: the transient is saved as ``transient.h5`` (a run checkpoint) every ``checkpoint_seconds`` of wall
+time while it runs, the branch point as ``start.h5`` and each finished branch as ``branch-<factor>.h5``, beside
+the inputs they belong to (``step_bias_inputs.json``). A second call with the same inputs continues the transient
+from its last save (the engine calls are those of an uninterrupted transient, so on one thread the branch point is
+bit for bit the same), reads the finished branches and runs only the factors it lacks; other inputs are refused.
+A run's own checkpoint can also be branched where that run is (``start_from``).
 
 All branches of a check are computed alike: on one thread count and one storage order (``sort_every``), those the
 branch point was reached with, recorded in ``step_bias_inputs.json`` and in each branch file. K threads sum the
@@ -44,7 +45,7 @@ import csv
 import json
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from functools import cached_property
 from pathlib import Path
@@ -85,6 +86,8 @@ MIN_BRANCH_SAMPLES = 10
 #: compiled calls per branch or transient (the progress bar's resolution; the samples do not depend on it)
 CHUNKS = 50
 START_FILE = "start.h5"
+#: the transient on its way to the branch point, saved every ``checkpoint_seconds``; removed once ``START_FILE`` is
+TRANSIENT_FILE = "transient.h5"
 INPUTS_FILE = "step_bias_inputs.json"
 
 
@@ -300,10 +303,11 @@ def _advance_branch(start: Any, config: RunConfig, factor: float, samples: int, 
 
 
 def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int, computation: BranchComputation,
-                  progress: bool) -> Any:
-    """The run state to branch: ``start_from``'s, or that at the end of ``config``'s transient; moved on at the
-    configured step to the next whole number of sampling intervals, so that every branch samples the same
-    instants."""
+                  transient: Path, checkpoint_seconds: float, before_save: Callable[[], None], progress: bool) -> Any:
+    """The run state to branch: ``start_from``'s, or that at the end of ``config``'s transient (continued from
+    ``transient`` where an earlier call saved it, and saved there every ``checkpoint_seconds``, ``before_save``
+    called first); moved on at the configured step to the next whole number of sampling intervals, so that every
+    branch samples the same instants."""
     if start_from is not None:
         if not start_from.is_file():
             raise StepBiasError(f"start_from: {start_from} is not a file")
@@ -311,22 +315,43 @@ def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int,
             state = load_checkpoint(start_from, config)
         except CheckpointError as error:
             raise StepBiasError(f"start_from: not a checkpoint of this state point ({error})") from None
-        stop = -(-state.simulation.step // sample_every) * sample_every
+        origin = state.simulation.step
+        stop = -(-origin // sample_every) * sample_every
     else:
-        state = start_state(config)
+        state = _transient_state(config, transient)
+        origin = 0
         stop = -(-config.transient_steps // sample_every) * sample_every
     simulation = state.simulation
     _compute_as(simulation, computation)
     state.record_computation()
-    first = simulation.step
-    with tqdm(total=stop - first, unit="step", disable=not progress, desc="to the branch point") as bar:
-        for chunk_stop in np.linspace(first, stop, CHUNKS + 1).round().astype(int)[1:]:
+    # the stops of the whole stretch from its origin, so that a resumed transient calls the engine as an
+    # uninterrupted one does
+    stops = np.linspace(origin, stop, CHUNKS + 1).round().astype(int)[1:]
+    last_save = time.monotonic()
+    with tqdm(total=stop - origin, initial=simulation.step - origin, unit="step", disable=not progress,
+              desc="to the branch point") as bar:
+        for chunk_stop in stops:
             done = simulation.step
-            if chunk_stop > done:
-                refuse_overlap(simulation.advance(int(chunk_stop) - done, sample_every), config,
-                               "before the branch point")
-                bar.update(int(chunk_stop) - done)
+            if chunk_stop <= done:
+                continue
+            refuse_overlap(simulation.advance(int(chunk_stop) - done, sample_every), config, "before the branch point")
+            bar.update(int(chunk_stop) - done)
+            if start_from is None and chunk_stop < stop and time.monotonic() - last_save >= checkpoint_seconds:
+                before_save()
+                save_checkpoint(transient, config, state)
+                last_save = time.monotonic()
     return state
+
+
+def _transient_state(config: RunConfig, transient: Path) -> Any:
+    """The transient's saved state in ``transient``, else the state a run of ``config`` starts from."""
+    if not transient.exists():
+        return start_state(config)
+    try:
+        return load_checkpoint(transient, config)
+    except CheckpointError as error:
+        raise StepBiasError(f"out: its {TRANSIENT_FILE} cannot be resumed ({error}); delete it to run the "
+                            "transient again") from None
 
 
 def _compute_as(simulation: Any, computation: BranchComputation) -> None:
@@ -380,14 +405,15 @@ def _kept_computation(config: RunConfig, recorded: dict[str, Any] | None, out: P
 
 def branch_time_steps(
     config: RunConfig, factors: Sequence[float], branch_strain: float, out: Path, sample_every: int | None = None,
-    start_from: Path | None = None, progress: bool = True,
+    start_from: Path | None = None, progress: bool = True, checkpoint_seconds: float = 600.0,
 ) -> StepBias:
     """Branch one sheared state of ``config`` into runs at ``factors`` times its configured step.
 
     The branch point: the state of ``start_from`` (a checkpoint of a run of ``config``, wherever that run is; with
     ``dt_rule = "reference"``, as ``config`` must have),
     else the end of ``config``'s transient, run here at the configured step; either moved on to the next whole
-    number of sampling intervals. Each branch runs ``branch_strain`` (rounded to whole sampling intervals, at
+    number of sampling intervals. The transient is saved every ``checkpoint_seconds`` of wall time [s] and a
+    later call continues it. Each branch runs ``branch_strain`` (rounded to whole sampling intervals, at
     least MIN_BRANCH_SAMPLES) and samples every ``sample_every`` configured steps (default
     ``config.sampling_interval``). Files under ``out``: see the module docstring.
 
@@ -396,6 +422,8 @@ def branch_time_steps(
     """
     if not (math.isfinite(branch_strain) and branch_strain > 0.0):
         raise StepBiasError(f"branch_strain: must be a strain > 0 (got {branch_strain})")
+    if not checkpoint_seconds > 0.0:
+        raise StepBiasError(f"checkpoint_seconds: must be a wall time > 0 [s] (got {checkpoint_seconds})")
     if config.dt_rule != "reference":
         raise StepBiasError("dt_rule: the branches set their own steps; give dt_rule 'reference'")
     if start_from is None and config.transient <= 0.0:
@@ -415,7 +443,7 @@ def branch_time_steps(
         "config": config.identity(), "branch_strain": branch_strain, "sample_every": every,
         "start_from": None if start_from is None else str(start_from.resolve()),
     }))
-    inputs_path, start_path = out / INPUTS_FILE, out / START_FILE
+    inputs_path, start_path, transient_path = out / INPUTS_FILE, out / START_FILE, out / TRANSIENT_FILE
     recorded: dict[str, Any] | None = None
     if inputs_path.exists():
         on_disk = json.loads(inputs_path.read_text())
@@ -424,7 +452,7 @@ def branch_time_steps(
         if on_disk != inputs:
             raise StepBiasError(f"out: {out} holds a step-bias check of other inputs (its {INPUTS_FILE}); choose "
                                 "another folder or empty it")
-    elif start_path.exists() or any(out.glob("branch-*.h5")):
+    elif start_path.exists() or transient_path.exists() or any(out.glob("branch-*.h5")):
         raise StepBiasError(f"out: {out} holds step-bias files of no recorded inputs; choose another folder")
     computation = _kept_computation(config, recorded, out)
     if start_path.exists():
@@ -434,9 +462,15 @@ def branch_time_steps(
             raise StepBiasError(f"out: its {START_FILE} cannot be resumed ({error}); empty the folder") from None
         _compute_as(state.simulation, computation)
     else:
-        state = _branch_point(config, start_from, every, computation, progress)
-        io.write_json(inputs_path, {**inputs, "computed_as": asdict(computation)})
+        def record_inputs() -> None:  # before the first file of the check, so that each belongs to its inputs
+            if not inputs_path.exists():
+                io.write_json(inputs_path, {**inputs, "computed_as": asdict(computation)})
+
+        state = _branch_point(config, start_from, every, computation, transient_path, checkpoint_seconds,
+                              record_inputs, progress)
+        record_inputs()
         save_checkpoint(start_path, config, state)
+        transient_path.unlink(missing_ok=True)
     start = state.simulation
     # every finished branch is checked before any new one is computed
     finished = {factor: _load_branch(_branch_file(out, factor), start.step, factor, computation)

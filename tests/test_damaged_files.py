@@ -4,6 +4,7 @@ of the whole sweep; a failed write (disk full) leaves the previous file intact."
 import errno
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -124,7 +125,7 @@ def hdf5_runtime_error(*_, **__):
 def test_a_checkpoint_that_h5py_reads_with_a_runtime_error_is_a_named_checkpoint_error(tmp_path, monkeypatch):
     import h5py
 
-    from jamrheo.campaign.store import job_state
+    from jamrheo.campaign.store import _held_identity, job_state
     from jamrheo.campaign.sweep import _checkpoint_is_stale
     from jamrheo.run import CheckpointError
 
@@ -139,6 +140,26 @@ def test_a_checkpoint_that_h5py_reads_with_a_runtime_error_is_a_named_checkpoint
     assert _checkpoint_is_stale(tmp_path) is False  # the sweep submits it and the worker fails it by name
     state, detail = job_state(tmp_path)
     assert state == "pending" and f"{checkpoint} is unreadable" in detail
+    # a legacy job's identity, read from its checkpoint, is unknown rather than a traceback in every command
+    assert _held_identity(SimpleNamespace(path=str(tmp_path), cached_statepoint={})) is None
+
+
+def test_an_error_in_rebuilding_a_readable_checkpoint_is_not_called_a_damaged_file(tmp_path, monkeypatch):
+    """--retry-failed, which a damaged checkpoint's message offers, deletes it: an error of the code that
+    rebuilds the run from a readable file must surface as itself."""
+    import jamrheo.run
+
+    config = RunConfig(n=60, phi=0.6, rate=2e-2, strain=0.3, transient=0.1)
+    checkpoint = tmp_path / "checkpoint.h5"
+    simulate_state_point(config, progress=False, checkpoint=checkpoint, checkpoint_seconds=0.0)
+
+    def broken(*_):
+        raise ValueError("a bug in the rebuild")
+
+    monkeypatch.setattr(jamrheo.run, "_shear", broken)
+    with pytest.raises(ValueError, match="a bug in the rebuild") as raised:
+        load_checkpoint(checkpoint, config)
+    assert not isinstance(raised.value, jamrheo.run.CheckpointError)
 
 
 def no_space_left(*_):

@@ -310,3 +310,16 @@ def test_the_command_prints_the_table_and_refuses_bad_factors_in_one_line(tmp_pa
     assert message.startswith("jamrheo: error: --factors: 0.3 does not divide") and "--branch-sample-every" in message
     assert main([*arguments, "--factors", "0.5,1", "--branch-strain", "0.0004"]) == 2
     assert capsys.readouterr().err.startswith("jamrheo: error: --branch-strain: gives 2 samples")
+    assert main([*arguments, "--factors", "0.5,1", "--checkpoint-seconds", "0"]) == 2
+    assert capsys.readouterr().err.startswith("jamrheo: error: --checkpoint-seconds: must be a wall time > 0")
+    # a branch that blows up is a failed run (exit 1), not a damaged file
+    blown = [*arguments[:-1], str(tmp_path / "blown")]
+    assert main([*blown, "--factors", "1,40"]) == 1
+    message = capsys.readouterr().err
+    assert message.startswith("jamrheo: run failed:") and "unreadable" not in message
+    # a damaged branch file is named, with what to do
+    (tmp_path / "cli" / "branch-1.h5").write_bytes(b"\x89HDF\r\n\x1a\n" + b"\x00" * 100)
+    assert main([*arguments, "--factors", "1/2,1"]) == 2
+    message = capsys.readouterr().err
+    assert message.startswith(f"jamrheo: error: --out: {tmp_path / 'cli' / 'branch-1.h5'} is unreadable")
+    assert "delete it to compute that branch again" in message and message.count("\n") == 1

@@ -415,15 +415,12 @@ def _step_bias(arguments: argparse.Namespace) -> int:
         message = f"{_STEP_BIAS_FLAGS.get(parameter, parameter)}:{rest}"
         print(f"jamrheo: error: {message}", file=sys.stderr)
         return 2
-    # a damaged branch file in --out: what h5py raises for one (io.UNREADABLE_HDF5_ERRORS); a damaged start.h5 is
-    # named by branch_time_steps itself
-    except (OSError, KeyError, RuntimeError) as error:
-        print(f"jamrheo: error: --out: a file of the check there is unreadable ({type(error).__name__}: {error}); "
-              "empty the folder to start again", file=sys.stderr)
-        return 2
     except SimulationError as error:
         print(f"jamrheo: run failed: {error}", file=sys.stderr)
         return 1
+    except OSError as error:  # --out cannot be written (its damaged files are StepBiasErrors naming them)
+        print(f"jamrheo: error: --out: {error}", file=sys.stderr)
+        return 2
     paths = write_step_bias(result, arguments.out)
     print(f"branched at strain {result.start_strain:.4g}; coherent stretch (S, P_zz within 1% of the finest) to "
           f"strain {result.coherent_strain:.3g}. Relative deviation from {result.finest.factor:g} dt: RMS over the "

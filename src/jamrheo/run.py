@@ -356,20 +356,65 @@ def save_checkpoint(path: Path, config: RunConfig, progress: _Progress) -> None:
                     group.attrs[key] = value
 
 
-def load_checkpoint(path: Path, config: RunConfig) -> _Progress:
-    """Rebuild the run state saved by ``save_checkpoint``; refuse (``CheckpointError``, naming the file and what to
-    do) a checkpoint that is unreadable, of other resolved parameters or of another physics version."""
-    remedy = "pass --overwrite (jamrheo run) or --retry-failed (jamrheo sweep) to start the point again"
+#: what a refused run checkpoint's message tells its user to do
+RUN_CHECKPOINT_REMEDY = "pass --overwrite (jamrheo run) or --retry-failed (jamrheo sweep) to start the point again"
+
+
+def load_checkpoint(path: Path, config: RunConfig, remedy: str = RUN_CHECKPOINT_REMEDY) -> _Progress:
+    """Rebuild the run state saved by ``save_checkpoint``; refuse (``CheckpointError``, naming the file and, by
+    ``remedy``, what to do) a checkpoint that is unreadable, of other resolved parameters or of another physics
+    version."""
+    # only the file's reading is guarded: an error of the code that rebuilds the run from what was read is no
+    # damaged file, and --retry-failed, which the message offers, deletes the checkpoint
     try:
-        return _read_checkpoint(path, config, remedy)
+        saved = _read_checkpoint(path, config, remedy)
     except CheckpointError:
         raise
     except io.UNREADABLE_HDF5_ERRORS as error:
         raise CheckpointError(f"{path}: corrupt or truncated checkpoint ({type(error).__name__}: {error}); "
                               f"{remedy}") from None
+    return _rebuilt_run(saved, config, path, remedy)
 
 
-def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
+@dataclass
+class _SavedRun:
+    """What a checkpoint holds, read back (``save_checkpoint``'s fields)."""
+
+    arrays: dict[str, NDArray]
+    scalars: dict[str, float | int]
+    samples: NDArray[np.float64]
+    correlation: tuple[NDArray, NDArray, int] | None
+    frames: list[dict[str, Any]]
+    relaxation: RelaxationResult
+    engine_seconds: float
+    earlier_wall_seconds: float
+    production_steps: int
+    extensions: int
+    computed_as: list[ComputedStretch]
+    overlap_step: OverlapTimeStep | None
+    switch_step: int | None
+    production_dt: float | None
+
+
+def _rebuilt_run(saved: _SavedRun, config: RunConfig, path: Path, remedy: str) -> _Progress:
+    simulation = _shear(config, _placed_system(config))
+    if saved.production_dt is not None:
+        simulation.dt = saved.production_dt
+    try:
+        simulation.restore_state(saved.arrays, saved.scalars)
+    except ValueError as error:  # arrays that cannot be this run's state (restore_state checks them)
+        raise CheckpointError(f"{path}: corrupt checkpoint ({error}); {remedy}") from None
+    chunks = [saved.samples] if saved.samples.size else []
+    # a checkpoint written before the correlation was measured resumes with it measured from then on
+    correlation = _CorrelationBlocks.empty(float(simulation.system.box[1]))
+    if saved.correlation is not None:
+        correlation = _CorrelationBlocks(correlation.n_bins, correlation.bin_width, *saved.correlation)
+    return _Progress(simulation, saved.relaxation, saved.production_steps, chunks, saved.frames,
+                     saved.engine_seconds, saved.extensions, correlation, saved.overlap_step, saved.switch_step,
+                     saved.earlier_wall_seconds, computed_as=saved.computed_as)
+
+
+def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _SavedRun:
     import h5py
 
     with h5py.File(path, "r") as handle:
@@ -422,17 +467,9 @@ def _read_checkpoint(path: Path, config: RunConfig, remedy: str) -> _Progress:
                                       f"time-step rule (CHANGELOG); {remedy} (jamrheo sweep --recompute-stale)")
             switch_step = int(handle.attrs["switch_step"])
             production_dt = float(handle.attrs["production_dt"])
-    simulation = _shear(config, _placed_system(config))
-    if production_dt is not None:
-        simulation.dt = production_dt
-    simulation.restore_state(arrays, scalars)
-    chunks = [samples] if samples.size else []
-    # a checkpoint written before the correlation was measured resumes with it measured from then on
-    correlation = _CorrelationBlocks.empty(float(simulation.system.box[1]))
-    if correlation_saved is not None:
-        correlation = _CorrelationBlocks(correlation.n_bins, correlation.bin_width, *correlation_saved)
-    return _Progress(simulation, relaxation, production_steps, chunks, frames, engine_seconds, extensions,
-                     correlation, overlap_step, switch_step, earlier_wall_seconds, computed_as=computed_as)
+    return _SavedRun(arrays, scalars, samples, correlation_saved, frames, relaxation, engine_seconds,
+                     earlier_wall_seconds, production_steps, extensions, computed_as, overlap_step, switch_step,
+                     production_dt)
 
 
 def available_cores() -> int:

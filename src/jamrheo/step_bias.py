@@ -27,8 +27,9 @@ compare`` test those, to their statistical errors.
 Resumable: the transient is saved as ``transient.h5`` (a run checkpoint) every ``checkpoint_seconds`` of wall
 time while it runs, the branch point as ``start.h5`` and each finished branch as ``branch-<factor>.h5``, beside
 the inputs they belong to (``step_bias_inputs.json``). A second call with the same inputs continues the transient
-from its last save (the engine calls are those of an uninterrupted transient, so on one thread the branch point is
-bit for bit the same), reads the finished branches and runs only the factors it lacks; other inputs are refused.
+from its last save (the whole engine state is restored, so on one thread the branch point is bit for bit that of
+an uninterrupted call), reads the finished branches and runs only the factors it lacks; other inputs are refused.
+Saves fall at the ends of the transient's CHUNKS compiled calls, so one that long (many hours) saves less often.
 A run's own checkpoint can also be branched where that run is (``start_from``).
 
 All branches of a check are computed alike: on one thread count and one storage order (``sort_every``), those the
@@ -45,7 +46,8 @@ import csv
 import json
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from functools import cached_property
 from pathlib import Path
@@ -247,19 +249,30 @@ def _computation_in(handle: Any) -> BranchComputation:
     return BranchComputation(int(handle.attrs["threads"]), sort_every)
 
 
-def _branch_computation_of(path: Path) -> BranchComputation:
+@contextmanager
+def _opened_branch_file(path: Path) -> Iterator[Any]:
+    """``path`` open for reading; a damaged file is a StepBiasError naming it."""
     import h5py
 
-    with h5py.File(path, "r") as handle:
+    try:
+        with h5py.File(path, "r") as handle:
+            yield handle
+    except StepBiasError:
+        raise
+    except io.UNREADABLE_HDF5_ERRORS as error:
+        raise StepBiasError(f"out: {path} is unreadable ({type(error).__name__}: {error}); delete it to compute "
+                            "that branch again") from None
+
+
+def _branch_computation_of(path: Path) -> BranchComputation:
+    with _opened_branch_file(path) as handle:
         return _computation_in(handle)
 
 
 def _load_branch(path: Path, start_step: int, factor: float, computation: BranchComputation) -> StepBranch:
     """The finished branch in ``path``; StepBiasError when it is not the branch at ``factor`` of the branch point at
     ``start_step`` computed as ``computation``."""
-    import h5py
-
-    with h5py.File(path, "r") as handle:
+    with _opened_branch_file(path) as handle:
         stored = _computation_in(handle)
         if stored.threads != computation.threads or stored.sort_every not in (None, computation.sort_every):
             raise StepBiasError(f"threads: {path} ran on {stored.describe()}, the check in its folder on "
@@ -312,7 +325,7 @@ def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int,
         if not start_from.is_file():
             raise StepBiasError(f"start_from: {start_from} is not a file")
         try:
-            state = load_checkpoint(start_from, config)
+            state = load_checkpoint(start_from, config, "give a checkpoint of a run of this state point")
         except CheckpointError as error:
             raise StepBiasError(f"start_from: not a checkpoint of this state point ({error})") from None
         origin = state.simulation.step
@@ -324,8 +337,7 @@ def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int,
     simulation = state.simulation
     _compute_as(simulation, computation)
     state.record_computation()
-    # the stops of the whole stretch from its origin, so that a resumed transient calls the engine as an
-    # uninterrupted one does
+    # the stops of the whole stretch from its origin: a resumed transient ends where an uninterrupted one does
     stops = np.linspace(origin, stop, CHUNKS + 1).round().astype(int)[1:]
     last_save = time.monotonic()
     with tqdm(total=stop - origin, initial=simulation.step - origin, unit="step", disable=not progress,
@@ -348,10 +360,9 @@ def _transient_state(config: RunConfig, transient: Path) -> Any:
     if not transient.exists():
         return start_state(config)
     try:
-        return load_checkpoint(transient, config)
+        return load_checkpoint(transient, config, "delete it to run the transient again")
     except CheckpointError as error:
-        raise StepBiasError(f"out: its {TRANSIENT_FILE} cannot be resumed ({error}); delete it to run the "
-                            "transient again") from None
+        raise StepBiasError(f"out: its {TRANSIENT_FILE} cannot be resumed ({error})") from None
 
 
 def _compute_as(simulation: Any, computation: BranchComputation) -> None:
@@ -457,9 +468,10 @@ def branch_time_steps(
     computation = _kept_computation(config, recorded, out)
     if start_path.exists():
         try:
-            state = load_checkpoint(start_path, config)
+            state = load_checkpoint(start_path, config, "empty the folder to start the check again")
         except CheckpointError as error:
-            raise StepBiasError(f"out: its {START_FILE} cannot be resumed ({error}); empty the folder") from None
+            raise StepBiasError(f"out: its {START_FILE} cannot be resumed ({error})") from None
+        transient_path.unlink(missing_ok=True)  # left by a process that ended between saving start.h5 and this
         _compute_as(state.simulation, computation)
     else:
         def record_inputs() -> None:  # before the first file of the check, so that each belongs to its inputs

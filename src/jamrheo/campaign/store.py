@@ -210,7 +210,7 @@ def _held_identity(job: Any) -> dict[str, Any] | None:
         if (directory / CHECKPOINT).exists():
             return checkpoint_identity(directory / CHECKPOINT)[0]
         return RunConfig(**job.cached_statepoint).identity()
-    except (CampaignError, ValidationError, OSError, KeyError, ValueError, TypeError):
+    except io.UNREADABLE_HDF5_ERRORS:  # CampaignError is a RuntimeError, pydantic's ValidationError a ValueError
         return None
 
 

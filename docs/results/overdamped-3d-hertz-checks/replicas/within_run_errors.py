@@ -16,8 +16,9 @@ integrated_time with Sokal's window c = 5: jamrheo.statistics), and beside it, a
 
 It also writes the comparison between the runs (``between_runs.csv``): per observable, ξ included, the weighted
 mean, chi^2 about it with its p-value, and the runs' standard deviation over their mean stated error, of all the
-runs, of the reference-step runs alone and of the overlap-rule runs alone (once there are two); and each other
-run against the reference runs' mean (``against_reference.csv``: ratio and z).
+runs, of the reference-step runs alone, of the overlap-rule runs alone and of every run at a smaller step (the
+rule's and the fixed ones; each group once there are two); and each other run, and the weighted means of the
+last two groups, against the reference runs' mean (``against_reference.csv``: ratio and z).
 
 Usage, from the repository root (reads the committed timeseries.h5 and summary.json of each finished run, writes
 the three CSV files beside this file and prints them):
@@ -189,9 +190,19 @@ def main() -> int:
     reference_rows = between_runs(reference, "reference step")
     rule = {label: summary for label, summary in summaries.items() if "overlap rule" in label}
     rule_rows = between_runs(rule, "overlap rule") if len(rule) > 1 else []
-    write_csv(HERE / "between_runs.csv", between_runs(summaries, "all") + reference_rows + rule_rows)
-    write_csv(HERE / "against_reference.csv", [row for label, summary in summaries.items() if label not in reference
-                                               for row in against(summary, reference_rows, label)])
+    # every run at a step below the reference one: the rule's (0.63-0.76x here) and the fixed smaller steps
+    smaller = {label: summary for label, summary in summaries.items() if label not in reference}
+    smaller_rows = between_runs(smaller, "smaller step") if len(smaller) > 1 else []
+    write_csv(HERE / "between_runs.csv", between_runs(summaries, "all") + reference_rows + rule_rows + smaller_rows)
+    compared = [row for label, summary in summaries.items() if label not in reference
+                for row in against(summary, reference_rows, label)]
+    for group, rows in (("overlap rule", rule_rows), ("smaller step", smaller_rows)):
+        if rows:  # the group's weighted mean against the reference runs'
+            mean = {key: row[column] for row in rows
+                    for key, column in ((row["observable"], "weighted_mean"),
+                                        (f"{row['observable']}_err", "weighted_mean_err"))}
+            compared += against(mean, reference_rows, f"{group}: weighted mean of {rows[0]['n_runs']} runs")
+    write_csv(HERE / "against_reference.csv", compared)
     return 0
 
 

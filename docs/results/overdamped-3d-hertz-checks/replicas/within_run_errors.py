@@ -190,7 +190,7 @@ def main() -> int:
     reference_rows = between_runs(reference, "reference step")
     rule = {label: summary for label, summary in summaries.items() if "overlap rule" in label}
     rule_rows = between_runs(rule, "overlap rule") if len(rule) > 1 else []
-    # every run at a step below the reference one: the rule's (0.63-0.76x here) and the fixed smaller steps
+    # every run at a step below the reference one: the rule's (0.66-0.76x here) and the fixed smaller steps
     smaller = {label: summary for label, summary in summaries.items() if label not in reference}
     smaller_rows = between_runs(smaller, "smaller step") if len(smaller) > 1 else []
     write_csv(HERE / "between_runs.csv", between_runs(summaries, "all") + reference_rows + rule_rows + smaller_rows)

@@ -1,14 +1,18 @@
 """The ladder of steps at phi = 0.652, gamma = 1e-2 (overdamped Hertz, N = 500): do the long-time means move with dt?
 
-One run per step, 1, 0.66 and 0.33 times the reference step drag / k_eff / 20 (k_eff at delta_ref = 0.01 d), each
-with the same strains and seed (dt-*.toml beside this file; ../README.md, "A ladder of steps at gamma = 1e-2").
-Explicit Euler is first order, so a step bias of the long-time mean goes as O = O_0 + c dt to leading order. For
-S, P_zz, T and xi this writes ``ladder.csv``: per run its mean and stated error (jamrheo's summary: emcee's
-integrated autocorrelation time, marked when unconverged) and its ratio to the finest run's; and per observable
-``ladder_fit.csv``: chi^2 of "no step effect" (a constant through the runs) with its p-value, and the weighted
-straight line in dt with its slope over its error and its intercept O_0 (the dt -> 0 extrapolation), with the
-reference step's relative bias c dt_ref / O_0 and its error from the fit's covariance (scipy.optimize.curve_fit
-with absolute_sigma: the errors are the runs' own).
+Runs at 1, 0.66 and 0.33 times the reference step drag / k_eff / 20 (k_eff at delta_ref = 0.01 d), seeds 1-3,
+each with the same strains (dt-*.toml beside this file; ../README.md, "A ladder of steps at gamma = 1e-2").
+Explicit Euler is first order, so a step bias of a long-time mean goes as O = O_0 + c dt to leading order. For S,
+P_zz, T and xi this writes
+
+- ``ladder_runs.csv``: each run's mean and stated error (its summary: emcee's integrated autocorrelation time;
+  ``*_unconverged`` where the run marked it);
+- ``ladder.csv``: per step, the error-weighted mean over its seeds, chi^2 of the seeds about it (p-value), and its
+  ratio to the finest step's mean with z = (mean - finest) / sqrt(err^2 + err_finest^2);
+- ``ladder_fit.csv``: per observable, chi^2 of "no step effect" (one constant through every run) with its
+  p-value, and the weighted straight line in dt through every run (scipy.optimize.curve_fit with
+  absolute_sigma: the errors are the runs' own), its slope over its error, its intercept O_0 (the dt -> 0
+  extrapolation) and the reference step's relative bias c dt_ref / O_0 with its error from the fit's covariance.
 
 Usage, from the repository root (reads each finished run's summary.json):
 
@@ -21,6 +25,7 @@ import csv
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy import optimize, stats
@@ -31,64 +36,99 @@ REFERENCE_STEP = 1.0 / (1.5e4 * 0.01**0.5 * 20)
 OBSERVABLES = ("shear_stress", "pressure_zz", "temperature", "correlation_length")
 
 
-def finished_runs() -> list[dict]:
+def finished_runs() -> list[dict[str, Any]]:
     runs = []
-    for workspace in sorted(HERE.glob("workspace-dt-*")):
-        for summary_path in workspace.glob("workspace/*/summary.json"):
-            summary = json.loads(summary_path.read_text())
-            dt = float(summary["inputs"]["dt"])
-            runs.append({"dt": dt, "factor": dt / REFERENCE_STEP, "summary": summary})
-    return sorted(runs, key=lambda run: run["dt"])
+    for summary_path in HERE.glob("workspace-dt-*/workspace/*/summary.json"):
+        summary = json.loads(summary_path.read_text())
+        unconverged = set(summary.get("errors_unconverged", []))
+        row: dict[str, Any] = {"dt": float(summary["inputs"]["dt"]), "seed": summary["inputs"]["seed"]}
+        row["factor"] = round(row["dt"] / REFERENCE_STEP, 4)
+        row.update({"steps": summary.get("steps"), "engine_seconds": round(summary.get("engine_seconds", math.nan))})
+        for name in OBSERVABLES:
+            row.update({name: float(summary[name]), f"{name}_err": float(summary[f"{name}_err"]),
+                        f"{name}_unconverged": name in unconverged})
+        runs.append(row)
+    return sorted(runs, key=lambda run: (run["dt"], run["seed"]))
+
+
+def weighted(values: np.ndarray, errors: np.ndarray) -> tuple[float, float, float, float]:
+    """Error-weighted mean, its error, chi^2 about it and the p-value (len - 1 degrees of freedom)."""
+    weights = errors**-2.0
+    mean = float(np.sum(weights * values) / np.sum(weights))
+    if values.size == 1:  # no scatter to test (and no rounding of the mean to call chi^2)
+        return mean, float(errors[0]), 0.0, math.nan
+    chi2 = float(np.sum(((values - mean) / errors) ** 2))
+    p_value = float(stats.chi2.sf(chi2, values.size - 1))
+    return mean, float(np.sum(weights) ** -0.5), chi2, p_value
+
+
+def per_step(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    steps = sorted({run["dt"] for run in runs})
+    means: dict[float, dict[str, tuple[float, float, float, float]]] = {}
+    for dt in steps:
+        chosen = [run for run in runs if run["dt"] == dt]
+        means[dt] = {name: weighted(np.array([run[name] for run in chosen]),
+                                    np.array([run[f"{name}_err"] for run in chosen])) for name in OBSERVABLES}
+    rows = []
+    finest = means[steps[0]]
+    for dt in steps:
+        row: dict[str, Any] = {"dt": dt, "factor": round(dt / REFERENCE_STEP, 4),
+                               "seeds": " ".join(str(run["seed"]) for run in runs if run["dt"] == dt)}
+        for name in OBSERVABLES:
+            mean, error, chi2, p_value = means[dt][name]
+            base, base_error = finest[name][:2]
+            row.update({name: mean, f"{name}_err": error, f"{name}_seeds_chi2": chi2, f"{name}_seeds_p": p_value,
+                        f"{name}_over_finest": mean / base,
+                        f"{name}_over_finest_err": mean / base * math.hypot(error / mean, base_error / base)
+                        if dt != steps[0] else 0.0,
+                        f"{name}_z": (mean - base) / math.hypot(error, base_error) if dt != steps[0] else 0.0})
+        rows.append(row)
+    return rows
+
+
+def fits(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    dt = np.array([run["dt"] for run in runs])
+    rows = []
+    for name in OBSERVABLES:
+        values = np.array([run[name] for run in runs])
+        errors = np.array([run[f"{name}_err"] for run in runs])
+        constant, constant_error, chi2, p_value = weighted(values, errors)
+        row: dict[str, Any] = {"observable": name, "n_runs": len(runs), "n_steps": len(set(dt)),
+                               "weighted_mean": constant, "weighted_mean_err": constant_error,
+                               "chi2_constant": chi2, "p_constant": p_value}
+        if len(set(dt)) >= 2 and len(runs) >= 3:
+            (intercept, slope), covariance = optimize.curve_fit(lambda x, a, b: a + b * x, dt, values,
+                                                                p0=(constant, 0.0), sigma=errors,
+                                                                absolute_sigma=True)
+            residual = float(np.sum(((values - intercept - slope * dt) / errors) ** 2))
+            gradient = np.array([-slope * REFERENCE_STEP / intercept**2, REFERENCE_STEP / intercept])
+            row.update({"intercept": intercept, "intercept_err": math.sqrt(covariance[0, 0]), "slope": slope,
+                        "slope_err": math.sqrt(covariance[1, 1]),
+                        "slope_over_error": slope / math.sqrt(covariance[1, 1]),
+                        "chi2_line": residual, "p_line": float(stats.chi2.sf(residual, len(runs) - 2)),
+                        "reference_step_bias": slope * REFERENCE_STEP / intercept,
+                        "reference_step_bias_err": float(math.sqrt(gradient @ covariance @ gradient))})
+        rows.append(row)
+    return rows
+
+
+def write(path: Path, table: list[dict[str, Any]]) -> None:
+    columns = list(dict.fromkeys(key for row in table for key in row))
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows({key: (f"{value:.6g}" if isinstance(value, float) else value) for key, value in row.items()}
+                         for row in table)
+    print(path.read_text())
 
 
 def main() -> None:
     runs = finished_runs()
-    if len(runs) < 2:
-        raise SystemExit(f"{len(runs)} finished run(s) of the ladder: at least two are needed")
-    finest = runs[0]["summary"]
-    rows = []
-    for run in runs:
-        summary = run["summary"]
-        unconverged = set(summary.get("errors_unconverged", []))
-        row = {"dt": run["dt"], "factor": round(run["factor"], 4), "steps": summary.get("steps"),
-               "engine_seconds": round(summary.get("engine_seconds", math.nan))}
-        for name in OBSERVABLES:
-            value, error = float(summary[name]), float(summary[f"{name}_err"])
-            ratio = value / float(finest[name])
-            ratio_error = ratio * math.hypot(error / value, float(finest[f"{name}_err"]) / float(finest[name]))
-            row.update({name: value, f"{name}_err": error, f"{name}_unconverged": name in unconverged,
-                        f"{name}_over_finest": ratio,
-                        f"{name}_over_finest_err": ratio_error if run is not runs[0] else 0.0})
-        rows.append(row)
-    fits = []
-    dt = np.array([run["dt"] for run in runs])
-    for name in OBSERVABLES:
-        values = np.array([row[name] for row in rows])
-        errors = np.array([row[f"{name}_err"] for row in rows])
-        weights = errors**-2
-        constant = float(np.sum(weights * values) / np.sum(weights))
-        chi2_constant = float(np.sum(((values - constant) / errors) ** 2))
-        fit = {"observable": name, "n_runs": len(runs), "weighted_mean": constant,
-               "chi2_constant": chi2_constant, "p_constant": float(stats.chi2.sf(chi2_constant, len(runs) - 1))}
-        if len(runs) >= 3:
-            (intercept, slope), covariance = optimize.curve_fit(lambda x, a, b: a + b * x, dt, values,
-                                                                sigma=errors, absolute_sigma=True)
-            slope_error = math.sqrt(covariance[1, 1])
-            bias = slope * REFERENCE_STEP / intercept
-            gradient = np.array([-slope * REFERENCE_STEP / intercept**2, REFERENCE_STEP / intercept])
-            fit.update({"intercept": intercept, "intercept_err": math.sqrt(covariance[0, 0]), "slope": slope,
-                        "slope_err": slope_error, "slope_over_error": slope / slope_error,
-                        "reference_step_bias": bias,
-                        "reference_step_bias_err": float(math.sqrt(gradient @ covariance @ gradient))})
-        fits.append(fit)
-    for path, table in ((HERE / "ladder.csv", rows), (HERE / "ladder_fit.csv", fits)):
-        columns = list(dict.fromkeys(key for row in table for key in row))
-        with path.open("w", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=columns)
-            writer.writeheader()
-            writer.writerows({key: (f"{value:.6g}" if isinstance(value, float) else value)
-                              for key, value in row.items()} for row in table)
-        print(path.read_text())
+    if len({run["dt"] for run in runs}) < 2:
+        raise SystemExit(f"{len(runs)} finished run(s) of the ladder, at fewer than two steps: nothing to compare")
+    write(HERE / "ladder_runs.csv", runs)
+    write(HERE / "ladder.csv", per_step(runs))
+    write(HERE / "ladder_fit.csv", fits(runs))
 
 
 if __name__ == "__main__":

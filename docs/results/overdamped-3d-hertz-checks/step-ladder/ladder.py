@@ -9,6 +9,11 @@ P_zz, T and xi this writes
   ``*_unconverged`` where the run marked it);
 - ``ladder.csv``: per step, the error-weighted mean over its seeds, chi^2 of the seeds about it (p-value), and its
   ratio to the finest step's mean with z = (mean - finest) / sqrt(err^2 + err_finest^2);
+- ``ladder_paired.csv``: per step and observable, each seed's run over the same seed's run at the finest step,
+  and the mean of those ratios with its standard error from their scatter over the seeds (n - 1 degrees of
+  freedom; Student's t for the two-sided p of "ratio 1"). Runs of one seed share their placement, and at this
+  density the seeds' means differ by more than their stated errors, so the paired ratios remove a seed's lasting
+  offset that the per-step means carry;
 - ``ladder_fit.csv``: per observable, chi^2 of "no step effect" (one constant through every run) with its
   p-value, and the weighted straight line in dt through every run (scipy.optimize.curve_fit with
   absolute_sigma: the errors are the runs' own), its slope over its error, its intercept O_0 (the dt -> 0
@@ -86,6 +91,32 @@ def per_step(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
+def paired(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    steps = sorted({run["dt"] for run in runs})
+    finest = {run["seed"]: run for run in runs if run["dt"] == steps[0]}
+    rows = []
+    for dt in steps[1:]:
+        pairs = [(run, finest[run["seed"]]) for run in runs if run["dt"] == dt and run["seed"] in finest]
+        if not pairs:
+            continue
+        for name in OBSERVABLES:
+            ratios = np.array([run[name] / base[name] for run, base in pairs])
+            stated = np.array([ratio * math.hypot(run[f"{name}_err"] / run[name], base[f"{name}_err"] / base[name])
+                               for ratio, (run, base) in zip(ratios, pairs, strict=True)])
+            row: dict[str, Any] = {"dt": dt, "factor": round(dt / REFERENCE_STEP, 4), "observable": name,
+                                   "seeds": " ".join(str(run["seed"]) for run, _ in pairs),
+                                   "ratios": " ".join(f"{ratio:.4f}" for ratio in ratios),
+                                   "mean_ratio": float(ratios.mean()),
+                                   "mean_stated_error": float(np.sqrt(np.sum(stated**2)) / ratios.size)}
+            if ratios.size > 1:
+                error = float(ratios.std(ddof=1) / math.sqrt(ratios.size))
+                t = (row["mean_ratio"] - 1.0) / error
+                row.update({"mean_ratio_err": error, "t": t,
+                            "p_ratio_1": float(2 * stats.t.sf(abs(t), ratios.size - 1))})
+            rows.append(row)
+    return rows
+
+
 def fits(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     dt = np.array([run["dt"] for run in runs])
     rows = []
@@ -128,6 +159,7 @@ def main() -> None:
         raise SystemExit(f"{len(runs)} finished run(s) of the ladder, at fewer than two steps: nothing to compare")
     write(HERE / "ladder_runs.csv", runs)
     write(HERE / "ladder.csv", per_step(runs))
+    write(HERE / "ladder_paired.csv", paired(runs))
     write(HERE / "ladder_fit.csv", fits(runs))
 
 

@@ -47,13 +47,14 @@ HERE = Path(__file__).resolve().parent
 #: seed 1 under the overlap rule (the preset's; independent of the first after its switch at strain 1, since the
 #: two differ by 1% in S at strain 1.08: ../README.md), seeds 2 and 3 at the reference
 #: step (replicas/) and under the overlap rule (../overlap-replicas/), seed 4 at the rule's step throughout
-#: (../small-step/)
+#: (../small-step/), seed 5 at 0.33x the reference step throughout (../tiny-step/)
 WORKSPACES = {
     "time-step": HERE.parent / "time-step" / "workspace" / "workspace",
     "preset": HERE.parents[1] / "overdamped-3d-hertz" / "workspace" / "workspace",
     "replicas": HERE / "workspace" / "workspace",
     "overlap-replicas": HERE.parent / "overlap-replicas" / "workspace" / "workspace",
     "small-step": HERE.parent / "small-step" / "workspace" / "workspace",
+    "tiny-step": HERE.parent / "tiny-step" / "workspace" / "workspace",
 }
 #: the reference step of overdamped Hertz, drag / k_eff / 20 with k_eff linearised at delta_ref = 0.01 d
 #: (docs/conventions.md); a reference-rule run with a smaller ``dt`` is named by its fixed step instead
@@ -190,8 +191,10 @@ def main() -> int:
     reference_rows = between_runs(reference, "reference step")
     rule = {label: summary for label, summary in summaries.items() if "overlap rule" in label}
     rule_rows = between_runs(rule, "overlap rule") if len(rule) > 1 else []
-    # every run at a step below the reference one: the rule's (0.66-0.76x here) and the fixed smaller steps
-    smaller = {label: summary for label, summary in summaries.items() if label not in reference}
+    # every run at 0.66-0.76x the reference step: the rule's and small-step's (tiny-step's 0.33x is compared with
+    # them, not pooled)
+    smaller = {label: summary for label, summary in summaries.items()
+               if label not in reference and "(tiny-step)" not in label}
     smaller_rows = between_runs(smaller, "smaller step") if len(smaller) > 1 else []
     write_csv(HERE / "between_runs.csv", between_runs(summaries, "all") + reference_rows + rule_rows + smaller_rows)
     compared = [row for label, summary in summaries.items() if label not in reference

@@ -16,8 +16,9 @@ integrated_time with Sokal's window c = 5: jamrheo.statistics), and beside it, a
 
 It also writes the comparison between the runs (``between_runs.csv``): per observable, ξ included, the weighted
 mean, chi^2 about it with its p-value, and the runs' standard deviation over their mean stated error, of all the
-runs, of the reference-step runs alone, of the overlap-rule runs alone and of every run at a smaller step (the
-rule's and the fixed ones; each group once there are two); and each other run, and the weighted means of the
+runs, of the reference-step runs alone, of the overlap-rule runs alone and of every run at 0.66-0.76x the
+reference step (the rule's and small-step's; tiny-step's 0.33x is compared, not pooled; each group once there are
+two); and each other run, and the weighted means of the
 last two groups, against the reference runs' mean (``against_reference.csv``: ratio and z).
 
 Usage, from the repository root (reads the committed timeseries.h5 and summary.json of each finished run, writes

@@ -4,7 +4,7 @@ import pytest
 
 from jamrheo import RunConfig, simulate_state_point
 from jamrheo.engine import max_threads
-from jamrheo.run import TIMING_FIELDS, load_checkpoint
+from jamrheo.run import TIMING_FIELDS, CheckpointClock, load_checkpoint, start_state
 
 CONFIG = RunConfig(n=60, phi=0.62, rate=2e-2, strain=0.6, transient=0.1, snapshots=2, seed=3)
 
@@ -30,6 +30,23 @@ def test_resume_from_checkpoint_is_bit_for_bit(tmp_path):
     assert len(resumed.frames) == len(reference.frames) == 2
     for mine, theirs in zip(resumed.frames, reference.frames, strict=True):
         assert (mine["positions"] == theirs["positions"]).all() and mine["step"] == theirs["step"]
+
+
+def test_the_checkpoint_clock_is_due_after_its_interval_and_restarts_on_a_save(tmp_path):
+    """The save rule run_state_point and step_bias share: never due without a file, due once its interval has
+    passed since its start or its last save, and the file it writes resumes."""
+    never = CheckpointClock(None, 0.0)
+    assert not never.due()
+    with pytest.raises(ValueError, match=r"^path: "):
+        never.save(CONFIG, start_state(CONFIG))
+    hourly = CheckpointClock(tmp_path / "hourly.h5", 3600.0)
+    assert not hourly.due()
+    hourly.last -= 3600.0
+    assert hourly.due()
+    state = start_state(CONFIG)
+    hourly.save(CONFIG, state)
+    assert not hourly.due()
+    assert load_checkpoint(tmp_path / "hourly.h5", CONFIG).simulation.step == state.simulation.step == 0
 
 
 def test_checkpoint_of_other_parameters_is_refused(tmp_path):

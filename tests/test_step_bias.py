@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from jamrheo import RunConfig, simulate_state_point
+from jamrheo import run as run_module
 from jamrheo import step_bias as step_bias_module
 from jamrheo.cli import main
 from jamrheo.run import available_cores
@@ -136,7 +137,8 @@ def test_an_interrupted_transient_continues_from_its_save_to_the_same_branch_poi
     config, _, uninterrupted = branches
     out = tmp_path / "out"
     saved_steps = []
-    original = step_bias_module.save_checkpoint
+    # the transient's saves go through run.CheckpointClock, which looks save_checkpoint up in jamrheo.run
+    original = run_module.save_checkpoint
 
     def saving_then_killed(path, config, state):
         original(path, config, state)
@@ -146,7 +148,7 @@ def test_an_interrupted_transient_continues_from_its_save_to_the_same_branch_poi
                 raise Interrupted
 
     with monkeypatch.context() as patch:
-        patch.setattr(step_bias_module, "save_checkpoint", saving_then_killed)
+        patch.setattr(run_module, "save_checkpoint", saving_then_killed)
         with pytest.raises(Interrupted):
             branch_time_steps(config, [0.5, 1.0], SPAN, out, EVERY, progress=False, checkpoint_seconds=1e-9)
     assert (out / "transient.h5").exists() and not (out / "start.h5").exists()

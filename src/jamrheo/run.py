@@ -13,6 +13,7 @@ import json
 import math
 import os
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from importlib.metadata import version
 from pathlib import Path
@@ -37,7 +38,7 @@ from jamrheo.engine import (
     relax_overlaps,
 )
 from jamrheo.kernels.velocity_correlation import accumulate_transverse_correlation
-from jamrheo.statistics import detect_stationarity, ratio_average, time_average
+from jamrheo.statistics import TimeAverage, detect_stationarity, ratio_average, time_average
 from jamrheo.time_step import OverlapTimeStep, exceeded_fraction, overlap_time_step, production_config, rule_changed
 
 #: Particle-steps per compiled call: about a second of work, so the bar moves and checkpoints are timely.
@@ -109,6 +110,13 @@ MIN_EXTENSION_FACTOR = 1.25
 MAX_EXTENSION_FACTOR = 4.0
 
 
+def friction_average(series: Mapping[str, NDArray], samples: NDArray[np.bool_]) -> TimeAverage:
+    """The friction mu = S / P_zz (S = -p_yz) over the ``samples`` a mask selects from a run's ``series`` (named as
+    in ``timeseries.h5``), its error that of the ratio of two series sampled together (``statistics.ratio_average``:
+    their covariance included). One definition for a run's summary and for a strain window of it."""
+    return ratio_average(series["shear_stress"][samples], series["pressure_zz"][samples])
+
+
 def summarise(series: dict[str, NDArray], production: NDArray[np.bool_], config: RunConfig) -> dict[str, Any]:
     """Averages with errors over the production samples, and the stationarity check of the whole run.
 
@@ -130,9 +138,8 @@ def summarise(series: dict[str, NDArray], production: NDArray[np.bool_], config:
             summary[f"{name}_correlation_strain"] = average.tau * strain_per_sample
         if not average.converged:
             unconverged.append(name)
-    friction = ratio_average(series["shear_stress"][production], series["pressure_zz"][production])
-    summary["friction"] = friction.mean
-    summary["friction_err"] = friction.error
+    friction = friction_average(series, production)
+    summary.update(friction=friction.mean, friction_err=friction.error)
     if not friction.converged:
         unconverged.append("friction")
     summary["elastic_energy_per_particle"] = summary["elastic_energy"] / config.n
@@ -506,7 +513,7 @@ def simulate_state_point(
     system = simulation.system
     correlation = state.correlation if state.correlation is not None else _CorrelationBlocks.empty(float(system.box[1]))
     state.correlation = correlation
-    clock = _CheckpointClock(checkpoint, checkpoint_seconds, time.monotonic())
+    clock = CheckpointClock(checkpoint, checkpoint_seconds)
     phase = state.phase(config)
 
     with tqdm(total=phase.transient_steps + state.production_steps, initial=simulation.step, unit="step",
@@ -604,12 +611,25 @@ def simulate_state_point(
 
 
 @dataclass
-class _CheckpointClock:
-    """Where and how often a running point saves itself, and when it last did."""
+class CheckpointClock:
+    """Saves a running point's state to ``path`` at most once every ``every_seconds`` of wall time [s], counted
+    from the clock's creation and then from its last save; a clock with ``path`` None is never due. Shared by
+    ``run_state_point`` and ``jamrheo.step_bias`` so that both save on the same rule."""
 
     path: Path | None
     every_seconds: float
-    last: float
+    last: float = field(default_factory=time.monotonic)
+
+    def due(self) -> bool:
+        """Whether the time since the last save (or the clock's start) has reached ``every_seconds``."""
+        return self.path is not None and time.monotonic() - self.last >= self.every_seconds
+
+    def save(self, config: RunConfig, state: _Progress) -> None:
+        """Write ``state`` of the run of ``config`` to ``path`` (``save_checkpoint``) and restart the clock."""
+        if self.path is None:
+            raise ValueError("path: this clock has no checkpoint file to save to")
+        save_checkpoint(self.path, config, state)
+        self.last = time.monotonic()
 
 
 def _chunk_stops(config: RunConfig, total_steps: int) -> list[int]:
@@ -627,7 +647,7 @@ def refuse_overlap(samples: NDArray[np.float64], config: RunConfig, where: str) 
 
 
 def _advance_through(
-    stops: list[int], config: RunConfig, state: _Progress, bar: tqdm, clock: _CheckpointClock,
+    stops: list[int], config: RunConfig, state: _Progress, bar: tqdm, clock: CheckpointClock,
     correlation_steps: set[int] | None = None, snapshot_steps: set[int] | None = None,
 ) -> None:
     """Advance ``state`` of the run of ``config`` to each stop beyond its step, in compiled calls, up to the last
@@ -654,9 +674,8 @@ def _advance_through(
                 "lab_velocities": simulation.lab_velocities, "box": system.box.copy(),
                 "shear_offset": simulation.shear_offset, "strain": simulation.strain,
             })
-        if clock.path is not None and time.monotonic() - clock.last >= clock.every_seconds and stop < last:
-            save_checkpoint(clock.path, config, state)
-            clock.last = time.monotonic()
+        if stop < last and clock.due():
+            clock.save(config, state)
 
 
 def _switch_time_step(config: RunConfig, state: _Progress) -> None:

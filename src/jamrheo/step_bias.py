@@ -63,6 +63,7 @@ from jamrheo import io
 from jamrheo.config import RunConfig
 from jamrheo.engine import check_sort_every, check_threads, default_sort_every
 from jamrheo.run import (
+    CheckpointClock,
     CheckpointError,
     available_cores,
     derived_series,
@@ -341,7 +342,7 @@ def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int,
     state.record_computation()
     # the stops of the whole stretch from its origin: a resumed transient ends where an uninterrupted one does
     stops = np.linspace(origin, stop, CHUNKS + 1).round().astype(int)[1:]
-    last_save = time.monotonic()
+    clock = CheckpointClock(transient if start_from is None else None, checkpoint_seconds)
     with tqdm(total=stop - origin, initial=simulation.step - origin, unit="step", disable=not progress,
               desc="to the branch point") as bar:
         for chunk_stop in stops:
@@ -350,10 +351,9 @@ def _branch_point(config: RunConfig, start_from: Path | None, sample_every: int,
                 continue
             refuse_overlap(simulation.advance(int(chunk_stop) - done, sample_every), config, "before the branch point")
             bar.update(int(chunk_stop) - done)
-            if start_from is None and chunk_stop < stop and time.monotonic() - last_save >= checkpoint_seconds:
+            if chunk_stop < stop and clock.due():
                 before_save()
-                save_checkpoint(transient, config, state)
-                last_save = time.monotonic()
+                clock.save(config, state)
     return state
 
 

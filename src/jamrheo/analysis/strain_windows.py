@@ -10,7 +10,7 @@ stationarity check of the whole run is not redone for a window (its ``stationari
 the run's other statistics of its whole production (other averages, blocking errors, correlation strains,
 flags) are dropped too: what remains is the run's inputs and metadata, the window's S, P_zz and T with their
 errors, blocking errors and correlation strains, and its friction mu = S / P_zz with the error of the ratio of the
-window's two series (``statistics.ratio_average``, as in the run's own summary), so that mu(I) from a window has
+window's two series (``run.friction_average``, as in the run's own summary), so that mu(I) from a window has
 measured errors rather than the uncorrelated bound. Needs each finished point's ``timeseries.h5`` (a store whose
 series were not kept, such as a committed one, has only its summaries).
 """
@@ -30,7 +30,8 @@ from jamrheo.analysis.table import COMBINED, OBSERVABLES, combine_runs
 from jamrheo.campaign.results import finished_runs, write_table
 from jamrheo.campaign.store import Campaign
 from jamrheo.io import UNREADABLE_HDF5_ERRORS
-from jamrheo.statistics import ratio_average, time_average
+from jamrheo.run import friction_average
+from jamrheo.statistics import time_average
 
 TIMESERIES_FILE = "timeseries.h5"
 #: Fewest samples a window may hold (the error estimate needs some autocorrelation times of data).
@@ -105,8 +106,8 @@ def windowed_rows(campaign: Campaign, start: float, end: float) -> tuple[list[di
                              f"{name}_correlation_strain": average.tau * strain_per_sample})
             if not average.converged:
                 unconverged.append(name)
-        friction = ratio_average(series["shear_stress"][window], series["pressure_zz"][window])
-        windowed.update({"friction": friction.mean, "friction_err": friction.error})
+        friction = friction_average(series, window)
+        windowed.update(friction=friction.mean, friction_err=friction.error)
         if not friction.converged:
             unconverged.append("friction")
         windowed["errors_unconverged"] = json.dumps(unconverged)

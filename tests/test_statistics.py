@@ -147,3 +147,34 @@ def test_a_ratio_over_a_series_without_a_positive_mean_has_no_error():
     assert np.isnan(ratio_average(np.ones(10), np.zeros(10)).error)
     with pytest.raises(ValueError, match="differ in shape"):
         ratio_average(np.ones(10), np.ones(9))
+
+
+def test_the_weighted_mean_of_hand_worked_measurements():
+    """0 +- 1 and 3 +- 2: weights 1 and 1/4, mean 0.75 / 1.25 = 0.6, error 1.25^-1/2, chi^2 = 0.6^2 + 1.2^2 = 1.8."""
+    from scipy.stats import chi2
+
+    from jamrheo.statistics import weighted_mean
+
+    combined = weighted_mean([0.0, 3.0], [1.0, 2.0])
+    assert combined.mean == pytest.approx(0.6, rel=1e-14)
+    assert combined.error == pytest.approx(1.25**-0.5, rel=1e-14)
+    assert combined.chi2 == pytest.approx(1.8, rel=1e-14) and combined.dof == 1
+    assert combined.p_value == pytest.approx(chi2.sf(1.8, 1), rel=1e-12)
+    single = weighted_mean([5.0], [0.5])
+    assert (single.mean, single.error, single.chi2, single.dof) == (5.0, 0.5, 0.0, 0) and np.isnan(single.p_value)
+    for values, errors in (([1.0, 2.0], [1.0, 0.0]), ([1.0, np.nan], [1.0, 1.0]), ([1.0], [1.0, 1.0]), ([], [])):
+        with pytest.raises(ValueError, match=r"^values, errors: "):
+            weighted_mean(values, errors)
+
+
+def test_the_weighted_mean_test_rejects_consistent_measurements_at_its_stated_rate():
+    """Five Gaussian measurements of one value with unequal known errors, 4000 times: the error is the scatter of
+    the mean and p < 0.05 comes up 5% of the time (binomial sd 0.34%, so 4 sd is 1.4%)."""
+    from jamrheo.statistics import weighted_mean
+
+    rng = np.random.default_rng(11)
+    errors = np.array([0.1, 0.3, 0.5, 1.0, 2.0])
+    draws = [weighted_mean(2.0 + errors * rng.standard_normal(5), errors) for _ in range(4000)]
+    means = np.array([draw.mean for draw in draws])
+    assert np.std(means, ddof=1) == pytest.approx(draws[0].error, rel=4 * 2**-0.5 / np.sqrt(4000))
+    assert np.mean([draw.p_value < 0.05 for draw in draws]) == pytest.approx(0.05, abs=0.014)

@@ -290,10 +290,47 @@ class SeedCombination:
     consistent: bool
 
 
-def combine_seeds(means: ArrayLike, errors: ArrayLike) -> SeedCombination:
-    """Combine the means and standard errors of independent runs of one state point."""
+@dataclass(frozen=True)
+class WeightedMean:
+    """Independent measurements of one quantity combined with weights 1/err^2.
+
+    Attributes:
+        mean: sum(w x) / sum(w), w = 1 / err^2.
+        error: its standard error, sum(w)^(-1/2), right when the stated errors are.
+        chi2, dof, p_value: chi^2 = sum ((x_i - mean) / err_i)^2 with n - 1 degrees of freedom and its upper-tail
+            probability (``scipy.stats.chi2.sf``): small when the measurements scatter beyond their errors. For a
+            single measurement chi2 = 0, dof = 0 and p_value NaN (nothing to test).
+    """
+
+    mean: float
+    error: float
+    chi2: float
+    dof: int
+    p_value: float
+
+
+def weighted_mean(values: ArrayLike, errors: ArrayLike) -> WeightedMean:
+    """The 1/err^2-weighted mean of independent ``values`` with standard errors ``errors`` (positive), and the
+    chi^2 test of their consistency; see ``WeightedMean``."""
     from scipy.stats import chi2 as chi2_distribution
 
+    x = np.asarray(values, dtype=np.float64)
+    sigma = np.asarray(errors, dtype=np.float64)
+    if x.ndim != 1 or x.shape != sigma.shape or x.size < 1:
+        raise ValueError(f"values, errors: need two 1-D arrays of one length >= 1 (got {x.shape}, {sigma.shape})")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(sigma)) and np.all(sigma > 0)):
+        raise ValueError("values, errors: must be finite, errors > 0")
+    weights = sigma**-2.0
+    mean = float(np.sum(weights * x) / np.sum(weights))
+    error = float(np.sum(weights) ** -0.5)
+    if x.size == 1:  # no scatter to test (and no rounding of the mean to call chi^2)
+        return WeightedMean(mean, float(sigma[0]), 0.0, 0, math.nan)
+    chi2 = float(np.sum(((x - mean) / sigma) ** 2))
+    return WeightedMean(mean, error, chi2, x.size - 1, float(chi2_distribution.sf(chi2, x.size - 1)))
+
+
+def combine_seeds(means: ArrayLike, errors: ArrayLike) -> SeedCombination:
+    """Combine the means and standard errors of independent runs of one state point."""
     values = np.asarray(means, dtype=np.float64)
     sigmas = np.asarray(errors, dtype=np.float64)
     if values.ndim != 1 or values.shape != sigmas.shape or values.size < 1:
@@ -307,10 +344,8 @@ def combine_seeds(means: ArrayLike, errors: ArrayLike) -> SeedCombination:
         return SeedCombination(mean, within, math.nan, within, 1, math.nan, 0, math.nan, True)
     scatter = float(values.std(ddof=1) / math.sqrt(n))
     if np.all(sigmas > 0):
-        weights = 1.0 / sigmas**2
-        weighted_mean = float(np.sum(weights * values) / np.sum(weights))
-        chi2 = float(np.sum(((values - weighted_mean) / sigmas) ** 2))
-        p_value = float(chi2_distribution.sf(chi2, n - 1))
+        weighted = weighted_mean(values, sigmas)
+        chi2, p_value = weighted.chi2, weighted.p_value
     else:
         chi2, p_value = math.nan, math.nan
     consistent = not p_value < SEED_CONSISTENCY_P

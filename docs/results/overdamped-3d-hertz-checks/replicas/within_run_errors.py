@@ -38,10 +38,9 @@ from typing import Any
 import h5py
 import numpy as np
 from pymbar import timeseries
-from scipy import stats
 
 from jamrheo import io
-from jamrheo.statistics import blocking_estimate, integrated_autocorrelation_time
+from jamrheo.statistics import blocking_estimate, integrated_autocorrelation_time, weighted_mean
 
 HERE = Path(__file__).resolve().parent
 #: where the finished runs of the point are, and how each is named: seed 1 at the reference step (time-step/),
@@ -92,12 +91,9 @@ def between_runs(summaries: dict[str, dict[str, float]], group: str) -> list[dic
     for name in OBSERVABLES:
         values = np.array([summary[name] for summary in summaries.values()])
         errors = np.array([summary[f"{name}_err"] for summary in summaries.values()])
-        weights = errors**-2.0
-        mean = float(np.sum(weights * values) / np.sum(weights))
-        chi2 = float(np.sum(((values - mean) / errors) ** 2))
-        rows.append({"runs": group, "observable": name, "n_runs": values.size, "weighted_mean": mean,
-                     "weighted_mean_err": float(np.sum(weights) ** -0.5), "chi2": chi2,
-                     "p_value": float(stats.chi2.sf(chi2, values.size - 1)),
+        combined = weighted_mean(values, errors)
+        rows.append({"runs": group, "observable": name, "n_runs": values.size, "weighted_mean": combined.mean,
+                     "weighted_mean_err": combined.error, "chi2": combined.chi2, "p_value": combined.p_value,
                      "scatter_over_error": float(values.std(ddof=1) / errors.mean())})
     return rows
 

@@ -35,6 +35,8 @@ from typing import Any
 import numpy as np
 from scipy import optimize, stats
 
+from jamrheo.statistics import WeightedMean, weighted_mean
+
 HERE = Path(__file__).resolve().parent
 #: the reference step of overdamped Hertz (docs/conventions.md)
 REFERENCE_STEP = 1.0 / (1.5e4 * 0.01**0.5 * 20)
@@ -56,32 +58,22 @@ def finished_runs() -> list[dict[str, Any]]:
     return sorted(runs, key=lambda run: (run["dt"], run["seed"]))
 
 
-def weighted(values: np.ndarray, errors: np.ndarray) -> tuple[float, float, float, float]:
-    """Error-weighted mean, its error, chi^2 about it and the p-value (len - 1 degrees of freedom)."""
-    weights = errors**-2.0
-    mean = float(np.sum(weights * values) / np.sum(weights))
-    if values.size == 1:  # no scatter to test (and no rounding of the mean to call chi^2)
-        return mean, float(errors[0]), 0.0, math.nan
-    chi2 = float(np.sum(((values - mean) / errors) ** 2))
-    p_value = float(stats.chi2.sf(chi2, values.size - 1))
-    return mean, float(np.sum(weights) ** -0.5), chi2, p_value
-
-
 def per_step(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     steps = sorted({run["dt"] for run in runs})
-    means: dict[float, dict[str, tuple[float, float, float, float]]] = {}
+    means: dict[float, dict[str, WeightedMean]] = {}
     for dt in steps:
         chosen = [run for run in runs if run["dt"] == dt]
-        means[dt] = {name: weighted(np.array([run[name] for run in chosen]),
-                                    np.array([run[f"{name}_err"] for run in chosen])) for name in OBSERVABLES}
+        means[dt] = {name: weighted_mean([run[name] for run in chosen], [run[f"{name}_err"] for run in chosen])
+                     for name in OBSERVABLES}
     rows = []
     finest = means[steps[0]]
     for dt in steps:
         row: dict[str, Any] = {"dt": dt, "factor": round(dt / REFERENCE_STEP, 4),
                                "seeds": " ".join(str(run["seed"]) for run in runs if run["dt"] == dt)}
         for name in OBSERVABLES:
-            mean, error, chi2, p_value = means[dt][name]
-            base, base_error = finest[name][:2]
+            combined = means[dt][name]
+            mean, error, chi2, p_value = combined.mean, combined.error, combined.chi2, combined.p_value
+            base, base_error = finest[name].mean, finest[name].error
             row.update({name: mean, f"{name}_err": error, f"{name}_seeds_chi2": chi2, f"{name}_seeds_p": p_value,
                         f"{name}_over_finest": mean / base,
                         f"{name}_over_finest_err": mean / base * math.hypot(error / mean, base_error / base)
@@ -123,7 +115,9 @@ def fits(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for name in OBSERVABLES:
         values = np.array([run[name] for run in runs])
         errors = np.array([run[f"{name}_err"] for run in runs])
-        constant, constant_error, chi2, p_value = weighted(values, errors)
+        constant_fit = weighted_mean(values, errors)
+        constant, constant_error = constant_fit.mean, constant_fit.error
+        chi2, p_value = constant_fit.chi2, constant_fit.p_value
         row: dict[str, Any] = {"observable": name, "n_runs": len(runs), "n_steps": len(set(dt)),
                                "weighted_mean": constant, "weighted_mean_err": constant_error,
                                "chi2_constant": chi2, "p_constant": p_value}

@@ -244,8 +244,10 @@ def test_a_run_checkpoint_is_branched_where_that_run_is(tmp_path):
     state = start_state(config)
     state.simulation.advance(5_000)
     save_checkpoint(tmp_path / "checkpoint.h5", config, state)
+    # a save due after every chunk: a branch from a run's own checkpoint has no transient of its own to save
     result = branch_time_steps(config, [0.5, 1.0], SPAN, tmp_path / "out", EVERY,
-                               start_from=tmp_path / "checkpoint.h5", progress=False)
+                               start_from=tmp_path / "checkpoint.h5", progress=False, checkpoint_seconds=1e-9)
+    assert not (tmp_path / "out" / step_bias_module.TRANSIENT_FILE).exists()
     assert result.start_strain == pytest.approx(5_000 * config.time_step * DENSE["rate"], rel=1e-12)
     with pytest.raises(StepBiasError, match="start_from: not a checkpoint of this state point"):
         branch_time_steps(config.model_copy(update={"seed": 9}), [0.5, 1.0], SPAN, tmp_path / "other", EVERY,

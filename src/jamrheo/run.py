@@ -612,9 +612,10 @@ def simulate_state_point(
 
 @dataclass
 class CheckpointClock:
-    """Saves a running point's state to ``path`` at most once every ``every_seconds`` of wall time [s], counted
-    from the clock's creation and then from its last save; a clock with ``path`` None is never due. Shared by
-    ``run_state_point`` and ``jamrheo.step_bias`` so that both save on the same rule."""
+    """When a running point saves its state to ``path``: ``due`` once ``every_seconds`` of wall time [s] have passed
+    since the clock's creation or its last ``save`` (never, with ``path`` None); the caller asks, and saves.
+    ``run_state_point`` and ``jamrheo.step_bias`` share it so that both save on one rule (neither saves at the end
+    of its stretch: what follows decides)."""
 
     path: Path | None
     every_seconds: float

@@ -91,6 +91,12 @@ def between_runs(summaries: dict[str, dict[str, float]], group: str) -> list[dic
     for name in OBSERVABLES:
         values = np.array([summary[name] for summary in summaries.values()])
         errors = np.array([summary[f"{name}_err"] for summary in summaries.values()])
+        if not (values.size > 1 and np.all(np.isfinite(values)) and np.all(errors > 0)):
+            # a run with too few correlation blocks has xi NaN (run.py): its row says so rather than stop the script
+            rows.append({"runs": group, "observable": name, "n_runs": values.size,
+                         **dict.fromkeys(("weighted_mean", "weighted_mean_err", "chi2", "p_value",
+                                          "scatter_over_error"), float("nan"))})
+            continue
         combined = weighted_mean(values, errors)
         rows.append({"runs": group, "observable": name, "n_runs": values.size, "weighted_mean": combined.mean,
                      "weighted_mean_err": combined.error, "chi2": combined.chi2, "p_value": combined.p_value,

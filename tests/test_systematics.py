@@ -241,3 +241,9 @@ def test_combined_rows_take_the_worst_flag_and_refuse_runs_of_other_inputs():
     assert alike["threads"] == 1 and alike["computed_as"] == computed[0]["computed_as"]
     with pytest.raises(CollapseError, match=r"differ in inputs.dt"):
         combine_runs([run(1, True, []), run(2, True, [], dt=0.001)])
+    # a seed from before the friction column beside one with it (a resumed campaign): the point's friction is
+    # NaN, not the other seed's value as if it were the mean of both, and the other observables combine as ever
+    older, newer = run(1, True, []), {**run(2, True, [], value=3.0), "friction": 0.1, "friction_err": 0.01}
+    (partial,) = combine_runs([older, newer])
+    assert math.isnan(partial["friction"]) and math.isnan(partial["friction_err"])
+    assert partial["shear_stress"] == pytest.approx(2.0) and partial["n_seeds"] == 2

@@ -219,8 +219,10 @@ def combine_runs(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         for observable in COMBINED:
             if observable not in row or f"{observable}_err" not in row:
                 continue
-            values = np.array([float(run[observable]) for run in runs])
-            errors = np.array([float(run[f"{observable}_err"]) for run in runs])
+            # a run from before an observable existed (friction, correlation_length) lacks it: NaN, so the
+            # state point's combined value is NaN rather than a mean of some of its seeds
+            values = np.array([float(run.get(observable, math.nan)) for run in runs])
+            errors = np.array([float(run.get(f"{observable}_err", math.nan)) for run in runs])
             marks = sorted({mark for run in runs for mark in _seed_marks(run, observable)})
             if not (np.all(np.isfinite(values)) and np.all(np.isfinite(errors)) and np.all(errors >= 0)):
                 row.update({observable: math.nan, f"{observable}_err": math.nan})

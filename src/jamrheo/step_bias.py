@@ -14,7 +14,7 @@ the branches separate. What this measures, per branch against the finest:
   that would have shown within about one correlation strain, the time the stresses take to relax to their mean.
   That is a heuristic bound, not a measurement, of the step's effect on the means, and it can fail: at
   overdamped Hertz phi = 0.652, gamma = 1e-3 it bounded the effect at about 2%, and independent runs at 1 and
-  at 0.66-0.76 times the step differ by 14% (docs/results/overdamped-3d-hertz-checks/).
+  at 0.63-0.76 times the step differ by 13% (docs/results/overdamped-3d-hertz-checks/).
 
 Every branch samples the same instants: the branch point is moved (at the configured step) to a whole number of
 sampling intervals of ``sample_every`` configured steps, and a branch at ``factor`` times the step samples every

@@ -16,7 +16,7 @@ integrated_time with Sokal's window c = 5: jamrheo.statistics), and beside it, a
 
 It also writes the comparison between the runs (``between_runs.csv``): per observable, ξ included, the weighted
 mean, chi^2 about it with its p-value, and the runs' standard deviation over their mean stated error, of all the
-runs, of the reference-step runs alone, of the overlap-rule runs alone and of every run at 0.66-0.76x the
+runs, of the reference-step runs alone, of the overlap-rule runs alone and of every run at 0.63-0.76x the
 reference step (the rule's and small-step's; tiny-step's 0.33x is compared, not pooled; each group once there are
 two); and each other run, and the weighted means of the
 last two groups, against the reference runs' mean (``against_reference.csv``: ratio and z).
@@ -194,7 +194,7 @@ def main() -> int:
     reference_rows = between_runs(reference, "reference step")
     rule = {label: summary for label, summary in summaries.items() if "overlap rule" in label}
     rule_rows = between_runs(rule, "overlap rule") if len(rule) > 1 else []
-    # every run at 0.66-0.76x the reference step: the rule's and small-step's (tiny-step's 0.33x is compared with
+    # every run at 0.63-0.76x the reference step: the rule's and small-step's (tiny-step's 0.33x is compared with
     # them, not pooled)
     smaller = {label: summary for label, summary in summaries.items()
                if label not in reference and "(tiny-step)" not in label}

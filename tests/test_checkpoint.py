@@ -33,7 +33,7 @@ def test_resume_from_checkpoint_is_bit_for_bit(tmp_path):
 
 
 def test_the_checkpoint_clock_is_due_after_its_interval_and_restarts_on_a_save(tmp_path):
-    """The save rule run_state_point and step_bias share: never due without a file, due once its interval has
+    """The save rule simulate_state_point and step_bias share: never due without a file, due once its interval has
     passed since its start or its last save, and the file it writes resumes."""
     never = CheckpointClock(None, 0.0)
     assert not never.due()

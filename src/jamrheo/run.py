@@ -614,7 +614,7 @@ def simulate_state_point(
 class CheckpointClock:
     """When a running point saves its state to ``path``: ``due`` once ``every_seconds`` of wall time [s] have passed
     since the clock's creation or its last ``save`` (never, with ``path`` None); the caller asks, and saves.
-    ``run_state_point`` and ``jamrheo.step_bias`` share it so that both save on one rule (neither saves at the end
+    ``simulate_state_point`` and ``jamrheo.step_bias`` share it so that both save on one rule (neither saves at the end
     of its stretch: what follows decides)."""
 
     path: Path | None

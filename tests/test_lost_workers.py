@@ -64,10 +64,12 @@ def test_a_sweep_whose_clusters_keep_no_worker_stops_and_says_how_to_resume(tmp_
     assert not list((tmp_path / "workspace").glob("workspace/*/summary.json"))
 
 
-def test_a_failure_seen_before_a_replacement_is_reported_once_and_not_run_again(tmp_path, monkeypatch) -> None:
+def test_a_failure_seen_before_a_replacement_is_reported_once_and_not_run_again(tmp_path, monkeypatch,
+                                                                               capsys) -> None:
     """The first point fails (its failure.json written, as execute_point does), then the worker running the second
     one closes: the new cluster runs the second point only, and the first is one failure in the report, whether
-    its answer reached the sweep before the worker went (``failed``) or went with it (found on disk)."""
+    its answer reached the sweep before the worker went (``failed``) or went with it (found on disk). The progress
+    bar of the new cluster goes on from the first cluster's count, to 2 of 2 points, not 1 of 1."""
     made = clusters_whose_first_ones_have_no_worker(monkeypatch, empty=0)
     real_execute = sweep_module.execute_point
     log = tmp_path / "calls.txt"  # Dask pickles the task function by value: its calls are counted on disk
@@ -89,7 +91,9 @@ def test_a_failure_seen_before_a_replacement_is_reported_once_and_not_run_again(
     monkeypatch.setattr(sweep_module, "execute_point", execute_point)
     path = tmp_path / "campaign.toml"
     path.write_text(TWO_POINTS)
-    report = sweep(load_campaign(path), workers=1, progress=False)
+    report = sweep(load_campaign(path), workers=1, progress=True)
+    bars = capsys.readouterr().err
+    assert "| 2/2 [" in bars and "/1 [" not in bars
     calls = log.read_text().splitlines()
     assert made == [1, 1]
     assert len(calls) == 3 and calls[2] == calls[1] != calls[0]

@@ -220,6 +220,7 @@ def _run_on_local_clusters(
     where both nannies of a sweep were gone after eight worker kills."""
     from dask.distributed import Client, LocalCluster
 
+    points_in_all = len(todo)
     for replacement in range(MAX_CLUSTER_REPLACEMENTS + 1):
         cluster = LocalCluster(
             n_workers=n_workers, threads_per_worker=1, processes=True,
@@ -236,7 +237,7 @@ def _run_on_local_clusters(
             try:
                 # the local workers share this machine's cores
                 _run_points(client, todo, checkpoint_seconds, progress, max(1, cores // n_workers), failed,
-                            NO_WORKERS_GRACE_SECONDS)
+                            NO_WORKERS_GRACE_SECONDS, points_in_all - len(todo))
                 return
             finally:
                 client.close()
@@ -349,11 +350,13 @@ MAX_RESUBMITS = 3
 
 def _run_points(
     client: Any, todo: list[tuple[RunConfig, Path]], checkpoint_seconds: float, progress: bool, cores: int | None,
-    failed: dict[Path, str], no_workers_grace: float | None = None,
+    failed: dict[Path, str], no_workers_grace: float | None = None, points_before: int = 0,
 ) -> None:
     """Submit every point and collect the outcomes, the failed points added to ``failed`` (directory -> report
     line) as they come, so that they are kept when the run stops early; ``no_workers_grace`` (seconds; None: never)
-    stops it with ``WorkersLost`` once the cluster has had no worker for that long while points are still to run."""
+    stops it with ``WorkersLost`` once the cluster has had no worker for that long while points are still to run.
+    ``points_before``: points of the same sweep settled on an earlier cluster, so that the progress bar of a
+    replacement cluster goes on from them rather than start again at 0 of what is left."""
     from dask.distributed import KilledWorker, wait
     from distributed.client import FutureCancelledError, FuturesCancelledError
     from tqdm import tqdm
@@ -404,7 +407,8 @@ def _run_points(
                 return first
             watch_workers()
 
-    with tqdm(total=len(todo), unit="point", disable=not progress, desc="sweep") as bar:
+    with tqdm(total=points_before + len(todo), initial=points_before, unit="point", disable=not progress,
+              desc="sweep") as bar:
         while pending:
             future = finished()
             config, directory, attempt = futures.pop(future)

@@ -4,6 +4,7 @@ the branch point is the run's own state, resumable, and bad input refused in one
 import json
 import math
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -235,19 +236,29 @@ def test_other_inputs_and_runs_that_cannot_be_branched_are_refused(branches, tmp
     assert sorted(path.name for path in tmp_path.iterdir()) == ["stray"]
 
 
-def test_a_run_checkpoint_is_branched_where_that_run_is(tmp_path):
+def test_a_run_checkpoint_is_branched_where_that_run_is(tmp_path, monkeypatch):
     """``start_from``: the checkpoint a run of the same point left mid-transient (here one written by hand at step
-    5,000) is moved on to the next whole sampling interval and branched there."""
+    4,990, not a whole number of sampling intervals) is moved on to the next whole sampling interval (5,000) and
+    branched there, saving no transient of its own on the way."""
     from jamrheo.run import save_checkpoint, start_state
 
+    assert 4_990 % EVERY != 0 and 5_000 % EVERY == 0
     config = RunConfig(**DENSE)
     state = start_state(config)
-    state.simulation.advance(5_000)
+    state.simulation.advance(4_990)
     save_checkpoint(tmp_path / "checkpoint.h5", config, state)
-    # a save due after every chunk: a branch from a run's own checkpoint has no transient of its own to save
+    saved: list[Path] = []
+
+    def record_save(path, *args, **kwargs):
+        saved.append(Path(path))
+        return save_checkpoint(path, *args, **kwargs)
+
+    monkeypatch.setattr(run_module, "save_checkpoint", record_save)
+    # a save due after every chunk of the move to step 5,000: a branch from a run's own checkpoint has no transient
+    # of its own to save (the transient file is deleted at the end either way, so the saves are what is checked)
     result = branch_time_steps(config, [0.5, 1.0], SPAN, tmp_path / "out", EVERY,
                                start_from=tmp_path / "checkpoint.h5", progress=False, checkpoint_seconds=1e-9)
-    assert not (tmp_path / "out" / step_bias_module.TRANSIENT_FILE).exists()
+    assert step_bias_module.TRANSIENT_FILE not in [path.name for path in saved]
     assert result.start_strain == pytest.approx(5_000 * config.time_step * DENSE["rate"], rel=1e-12)
     with pytest.raises(StepBiasError, match="start_from: not a checkpoint of this state point"):
         branch_time_steps(config.model_copy(update={"seed": 9}), [0.5, 1.0], SPAN, tmp_path / "other", EVERY,

@@ -92,7 +92,9 @@ def between_runs(summaries: dict[str, dict[str, float]], group: str) -> list[dic
         values = np.array([summary[name] for summary in summaries.values()])
         errors = np.array([summary[f"{name}_err"] for summary in summaries.values()])
         if not (values.size > 1 and np.all(np.isfinite(values)) and np.all(errors > 0)):
-            # a run with too few correlation blocks has xi NaN (run.py): its row says so rather than stop the script
+            # a run with too few correlation blocks has xi NaN (run.py): its row says so rather than stop the script.
+            # On purpose one such run blanks its group's xi (a mean over some of a group's runs would be another
+            # group), and a group of one run has no scatter to test (its run is read alone in against())
             rows.append({"runs": group, "observable": name, "n_runs": values.size,
                          **dict.fromkeys(("weighted_mean", "weighted_mean_err", "chi2", "p_value",
                                           "scatter_over_error"), float("nan"))})

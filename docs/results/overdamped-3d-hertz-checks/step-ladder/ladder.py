@@ -58,12 +58,21 @@ def finished_runs() -> list[dict[str, Any]]:
     return sorted(runs, key=lambda run: (run["dt"], run["seed"]))
 
 
+def weighted_or_nan(values: Any, errors: Any) -> WeightedMean:
+    """``weighted_mean``, or NaN throughout where a run has no usable value or error (xi is NaN for a run with too
+    few correlation blocks, run.py): that observable's rows say so instead of stopping the script."""
+    x, sigma = np.asarray(values, dtype=float), np.asarray(errors, dtype=float)
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(sigma)) and np.all(sigma > 0)):
+        return WeightedMean(math.nan, math.nan, math.nan, x.size - 1, math.nan)
+    return weighted_mean(x, sigma)
+
+
 def per_step(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     steps = sorted({run["dt"] for run in runs})
     means: dict[float, dict[str, WeightedMean]] = {}
     for dt in steps:
         chosen = [run for run in runs if run["dt"] == dt]
-        means[dt] = {name: weighted_mean([run[name] for run in chosen], [run[f"{name}_err"] for run in chosen])
+        means[dt] = {name: weighted_or_nan([run[name] for run in chosen], [run[f"{name}_err"] for run in chosen])
                      for name in OBSERVABLES}
     rows = []
     finest = means[steps[0]]
@@ -115,13 +124,13 @@ def fits(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for name in OBSERVABLES:
         values = np.array([run[name] for run in runs])
         errors = np.array([run[f"{name}_err"] for run in runs])
-        constant_fit = weighted_mean(values, errors)
+        constant_fit = weighted_or_nan(values, errors)
         constant, constant_error = constant_fit.mean, constant_fit.error
         chi2, p_value = constant_fit.chi2, constant_fit.p_value
         row: dict[str, Any] = {"observable": name, "n_runs": len(runs), "n_steps": len(set(dt)),
                                "weighted_mean": constant, "weighted_mean_err": constant_error,
                                "chi2_constant": chi2, "p_constant": p_value}
-        if len(set(dt)) >= 2 and len(runs) >= 3:
+        if len(set(dt)) >= 2 and len(runs) >= 3 and math.isfinite(constant):
             (intercept, slope), covariance = optimize.curve_fit(lambda x, a, b: a + b * x, dt, values,
                                                                 p0=(constant, 0.0), sigma=errors,
                                                                 absolute_sigma=True)

@@ -183,7 +183,8 @@ def combine_runs(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     state point: CollapseError names the input. Adds ``n_seeds``, ``seeds`` and ``job_ids`` (JSON lists, where
     the rows have ``inputs.seed``, ``job_id``) and per combined observable ``O``: ``O``, ``O_err``,
     ``O_err_scatter``, ``O_err_within``, ``O_chi2``, ``O_p_value`` and ``O_marks`` (";"-separated marks, empty
-    when none). Rows are sorted by (model, phi, rate).
+    when none). An observable missing from a run's row (a summary older than it, e.g. ``friction``) or not finite
+    there is NaN for its state point. Rows are sorted by (model, phi, rate).
     """
     grouped: dict[tuple[str, float, float, float], list[dict[str, Any]]] = defaultdict(list)
     for row in rows:

@@ -1,4 +1,5 @@
-"""The sweep: every unfinished point of a campaign run as a Dask task, longest first, with one progress bar.
+"""The sweep: every unfinished point of a campaign run as a Dask task, longest first, with a progress bar
+(one per cluster: a replacement cluster's bar goes on counting from the points settled before).
 
 Faults it survives (tests/test_campaign.py, tests/test_fault_injection.py): a killed worker (its point resumes
 from its checkpoint, resubmitted up to MAX_RESUBMITS times beyond Dask's own retries), a duplicate task (the

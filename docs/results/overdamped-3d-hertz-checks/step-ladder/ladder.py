@@ -1,7 +1,10 @@
-"""The ladder of steps at phi = 0.652, gamma = 1e-2 (overdamped Hertz, N = 500): do the long-time means move with dt?
+"""A ladder of steps: do the long-time means of one state point move with dt?
 
-Runs at 1, 0.66 and 0.33 times the reference step drag / k_eff / 20 (k_eff at delta_ref = 0.01 d), seeds 1-3,
-each with the same strains (dt-*.toml beside this file; ../README.md, "A ladder of steps at gamma = 1e-2").
+By default the ladder beside this file, phi = 0.652, gamma = 1e-2 (overdamped Hertz, N = 500): runs at 1, 0.66
+and 0.33 times the reference step drag / k_eff / 20 (k_eff at delta_ref = 0.01 d), seeds 1-3, each with the same
+strains (dt-*.toml beside this file; ../README.md, "A ladder of steps at gamma = 1e-2"). ``--folder`` and
+``--reference-step`` read another ladder laid out alike (its campaigns' workspaces ``workspace-dt-*``), e.g.
+the overdamped linear one of ../../overdamped-3d-checks/step-ladder/.
 Explicit Euler is first order, so a step bias of a long-time mean goes as O = O_0 + c dt to leading order. For S,
 P_zz, T and xi this writes
 
@@ -19,13 +22,16 @@ P_zz, T and xi this writes
   absolute_sigma: the errors are the runs' own), its slope over its error, its intercept O_0 (the dt -> 0
   extrapolation) and the reference step's relative bias c dt_ref / O_0 with its error from the fit's covariance.
 
-Usage, from the repository root (reads each finished run's summary.json):
+Usage, from the repository root (reads each finished run's summary.json, writes the tables into the folder):
 
     python docs/results/overdamped-3d-hertz-checks/step-ladder/ladder.py
+    python docs/results/overdamped-3d-hertz-checks/step-ladder/ladder.py \
+        --folder docs/results/overdamped-3d-checks/step-ladder --reference-step 5e-4
 """
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import math
@@ -38,18 +44,18 @@ from scipy import optimize, stats
 from jamrheo.statistics import WeightedMean, weighted_mean
 
 HERE = Path(__file__).resolve().parent
-#: the reference step of overdamped Hertz (docs/conventions.md)
-REFERENCE_STEP = 1.0 / (1.5e4 * 0.01**0.5 * 20)
+#: the reference step of overdamped Hertz (docs/conventions.md), the default ladder's
+HERTZ_REFERENCE_STEP = 1.0 / (1.5e4 * 0.01**0.5 * 20)
 OBSERVABLES = ("shear_stress", "pressure_zz", "temperature", "correlation_length")
 
 
-def finished_runs() -> list[dict[str, Any]]:
+def finished_runs(folder: Path, reference_step: float) -> list[dict[str, Any]]:
     runs = []
-    for summary_path in HERE.glob("workspace-dt-*/workspace/*/summary.json"):
+    for summary_path in folder.glob("workspace-dt-*/workspace/*/summary.json"):
         summary = json.loads(summary_path.read_text())
         unconverged = set(summary.get("errors_unconverged", []))
         row: dict[str, Any] = {"dt": float(summary["inputs"]["dt"]), "seed": summary["inputs"]["seed"]}
-        row["factor"] = round(row["dt"] / REFERENCE_STEP, 4)
+        row["factor"] = round(row["dt"] / reference_step, 4)
         row.update({"steps": summary.get("steps"), "engine_seconds": round(summary.get("engine_seconds", math.nan))})
         for name in OBSERVABLES:
             row.update({name: float(summary[name]), f"{name}_err": float(summary[f"{name}_err"]),
@@ -67,7 +73,7 @@ def weighted_or_nan(values: Any, errors: Any) -> WeightedMean:
     return weighted_mean(x, sigma)
 
 
-def per_step(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def per_step(runs: list[dict[str, Any]], reference_step: float) -> list[dict[str, Any]]:
     steps = sorted({run["dt"] for run in runs})
     means: dict[float, dict[str, WeightedMean]] = {}
     for dt in steps:
@@ -77,7 +83,7 @@ def per_step(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     rows = []
     finest = means[steps[0]]
     for dt in steps:
-        row: dict[str, Any] = {"dt": dt, "factor": round(dt / REFERENCE_STEP, 4),
+        row: dict[str, Any] = {"dt": dt, "factor": round(dt / reference_step, 4),
                                "seeds": " ".join(str(run["seed"]) for run in runs if run["dt"] == dt)}
         for name in OBSERVABLES:
             combined = means[dt][name]
@@ -92,7 +98,7 @@ def per_step(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-def paired(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def paired(runs: list[dict[str, Any]], reference_step: float) -> list[dict[str, Any]]:
     steps = sorted({run["dt"] for run in runs})
     finest = {run["seed"]: run for run in runs if run["dt"] == steps[0]}
     rows = []
@@ -104,7 +110,7 @@ def paired(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
             ratios = np.array([run[name] / base[name] for run, base in pairs])
             stated = np.array([ratio * math.hypot(run[f"{name}_err"] / run[name], base[f"{name}_err"] / base[name])
                                for ratio, (run, base) in zip(ratios, pairs, strict=True)])
-            row: dict[str, Any] = {"dt": dt, "factor": round(dt / REFERENCE_STEP, 4), "observable": name,
+            row: dict[str, Any] = {"dt": dt, "factor": round(dt / reference_step, 4), "observable": name,
                                    "seeds": " ".join(str(run["seed"]) for run, _ in pairs),
                                    "ratios": " ".join(f"{ratio:.4f}" for ratio in ratios),
                                    "mean_ratio": float(ratios.mean()),
@@ -118,7 +124,7 @@ def paired(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-def fits(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def fits(runs: list[dict[str, Any]], reference_step: float) -> list[dict[str, Any]]:
     dt = np.array([run["dt"] for run in runs])
     rows = []
     for name in OBSERVABLES:
@@ -135,12 +141,12 @@ def fits(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
                                                                 p0=(constant, 0.0), sigma=errors,
                                                                 absolute_sigma=True)
             residual = float(np.sum(((values - intercept - slope * dt) / errors) ** 2))
-            gradient = np.array([-slope * REFERENCE_STEP / intercept**2, REFERENCE_STEP / intercept])
+            gradient = np.array([-slope * reference_step / intercept**2, reference_step / intercept])
             row.update({"intercept": intercept, "intercept_err": math.sqrt(covariance[0, 0]), "slope": slope,
                         "slope_err": math.sqrt(covariance[1, 1]),
                         "slope_over_error": slope / math.sqrt(covariance[1, 1]),
                         "chi2_line": residual, "p_line": float(stats.chi2.sf(residual, len(runs) - 2)),
-                        "reference_step_bias": slope * REFERENCE_STEP / intercept,
+                        "reference_step_bias": slope * reference_step / intercept,
                         "reference_step_bias_err": float(math.sqrt(gradient @ covariance @ gradient))})
         rows.append(row)
     return rows
@@ -157,13 +163,22 @@ def write(path: Path, table: list[dict[str, Any]]) -> None:
 
 
 def main() -> None:
-    runs = finished_runs()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--folder", type=Path, default=HERE, help="the ladder's folder (default: this script's)")
+    parser.add_argument("--reference-step", type=float, default=HERTZ_REFERENCE_STEP,
+                        help="the step the factors are relative to (default: overdamped Hertz's)")
+    arguments = parser.parse_args()
+    folder, reference_step = arguments.folder.resolve(), arguments.reference_step
+    if not reference_step > 0:
+        raise SystemExit(f"--reference-step: must be > 0 (got {reference_step})")
+    runs = finished_runs(folder, reference_step)
     if len({run["dt"] for run in runs}) < 2:
-        raise SystemExit(f"{len(runs)} finished run(s) of the ladder, at fewer than two steps: nothing to compare")
-    write(HERE / "ladder_runs.csv", runs)
-    write(HERE / "ladder.csv", per_step(runs))
-    write(HERE / "ladder_paired.csv", paired(runs))
-    write(HERE / "ladder_fit.csv", fits(runs))
+        raise SystemExit(f"{len(runs)} finished run(s) of the ladder in {folder}, at fewer than two steps: "
+                         "nothing to compare")
+    write(folder / "ladder_runs.csv", runs)
+    write(folder / "ladder.csv", per_step(runs, reference_step))
+    write(folder / "ladder_paired.csv", paired(runs, reference_step))
+    write(folder / "ladder_fit.csv", fits(runs, reference_step))
 
 
 if __name__ == "__main__":

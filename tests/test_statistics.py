@@ -178,3 +178,49 @@ def test_the_weighted_mean_test_rejects_consistent_measurements_at_its_stated_ra
     means = np.array([draw.mean for draw in draws])
     assert np.std(means, ddof=1) == pytest.approx(draws[0].error, rel=4 * 2**-0.5 / np.sqrt(4000))
     assert np.mean([draw.p_value < 0.05 for draw in draws]) == pytest.approx(0.05, abs=0.014)
+
+
+def test_the_step_line_of_hand_worked_runs():
+    """Runs on O = 2 + 0.5 dt at dt = 1, 2, 3 with unit errors: chi^2 = 0; var(slope) = 1 / sum (dt - 2)^2 = 1/2,
+    var(intercept) = sum dt^2 / (n sum (dt - 2)^2) = 14/6; at reference step 1 the bias is 0.5 / 2 = 0.25, with
+    d(bias) = (d slope) / 2 - 0.5 (d intercept) / 4 and cov(slope, intercept) = -mean(dt) var(slope) = -1."""
+    from jamrheo.statistics import step_line
+
+    line = step_line([1.0, 2.0, 3.0], [2.5, 3.0, 3.5], [1.0, 1.0, 1.0], reference_step=1.0)
+    assert (line.intercept, line.slope) == pytest.approx((2.0, 0.5), rel=1e-12)
+    assert line.slope_err == pytest.approx(0.5**0.5, rel=1e-12)
+    assert line.intercept_err == pytest.approx((14 / 6) ** 0.5, rel=1e-12)
+    assert line.chi2 == pytest.approx(0.0, abs=1e-20) and line.dof == 1 and line.p_value == pytest.approx(1.0)
+    assert line.reference_bias == pytest.approx(0.25, rel=1e-12)
+    bias_variance = 0.25 * 0.5 + (0.5 / 4) ** 2 * 14 / 6 - 2 * 0.5 * (0.5 / 4) * (-1.0)
+    assert line.reference_bias_err == pytest.approx(bias_variance**0.5, rel=1e-12)
+    bad_inputs = (([1.0, 1.0, 1.0], [1.0, 2.0, 3.0], [1.0, 1.0, 1.0]), ([1.0, 2.0], [1.0, 2.0], [1.0, 1.0]),
+                  ([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], [1.0, 0.0, 1.0]), ([1.0, 2.0, 3.0], [1.0, np.nan, 3.0], [1.0] * 3),
+                  ([0.0, 2.0, 3.0], [1.0, 2.0, 3.0], [1.0] * 3))
+    for steps, values, errors in bad_inputs:
+        with pytest.raises(ValueError, match=r"^steps, values, errors: "):
+            step_line(steps, values, errors, reference_step=1.0)
+    with pytest.raises(ValueError, match=r"^reference_step: "):
+        step_line([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], [1.0] * 3, reference_step=0.0)
+
+
+def test_the_step_line_errors_are_the_scatter_of_its_fits():
+    """Six Gaussian runs with a 10% bias at the largest step (two seeds at each of three steps, unequal errors),
+    4000 times: the stated errors of slope and bias are the fits' scatter (relative sd of an sd from 4000 draws,
+    2^-1/2 / sqrt(4000), taken 4 times), the bias is unbiased to its error over 4000 draws (and 10^-3 for the
+    second order of a ratio), and p < 0.05 comes up 5% of the time (binomial sd 0.34%; 4 sd 1.4%). The bias is a
+    ratio, linear only to first order, so the errors are kept small (1-2% of O)."""
+    from jamrheo.statistics import step_line
+
+    rng = np.random.default_rng(12)
+    steps = np.array([1.0, 1.0, 2.0, 2.0, 3.0, 3.0])
+    errors = np.array([0.01, 0.02, 0.01, 0.015, 0.02, 0.01])
+    truth = 1.0 + (0.1 / 3.0) * steps
+    fits = [step_line(steps, truth + errors * rng.standard_normal(6), errors, reference_step=3.0) for _ in range(4000)]
+    tolerance = 4 * 2**-0.5 / np.sqrt(4000)
+    assert np.std([fit.slope for fit in fits], ddof=1) == pytest.approx(fits[0].slope_err, rel=tolerance)
+    bias_errors = np.array([fit.reference_bias_err for fit in fits])
+    assert np.std([fit.reference_bias for fit in fits], ddof=1) == pytest.approx(bias_errors.mean(), rel=tolerance)
+    assert np.mean([fit.reference_bias for fit in fits]) == pytest.approx(
+        0.1, abs=4 * bias_errors.mean() / np.sqrt(4000) + 1e-3)
+    assert np.mean([fit.p_value < 0.05 for fit in fits]) == pytest.approx(0.05, abs=0.014)

@@ -329,6 +329,60 @@ def weighted_mean(values: ArrayLike, errors: ArrayLike) -> WeightedMean:
     return WeightedMean(mean, error, chi2, x.size - 1, float(chi2_distribution.sf(chi2, x.size - 1)))
 
 
+@dataclass(frozen=True)
+class StepLine:
+    """A long-time mean measured at several time steps, fitted as O(dt) = intercept + slope dt.
+
+    Explicit Euler is first order, so to leading order a step bias of a long-time mean is linear in dt; the
+    intercept is the dt -> 0 extrapolation. The errors are the fit's covariance with the stated errors taken as
+    absolute (not rescaled by chi^2), right when the stated errors are.
+
+    Attributes:
+        intercept, intercept_err: O at dt -> 0 (units of O).
+        slope, slope_err: dO/dt (units of O per unit time).
+        chi2, dof, p_value: chi^2 of the runs about the line, n - 2 degrees of freedom, and its upper-tail
+            probability (``scipy.stats.chi2.sf``): small when the runs fit no straight line within their errors.
+        reference_bias, reference_bias_err: slope reference_step / intercept, the relative bias of a run at
+            ``reference_step`` (positive: that step reads O high), with its error from the covariance.
+    """
+
+    intercept: float
+    intercept_err: float
+    slope: float
+    slope_err: float
+    chi2: float
+    dof: int
+    p_value: float
+    reference_bias: float
+    reference_bias_err: float
+
+
+def step_line(steps: ArrayLike, values: ArrayLike, errors: ArrayLike, reference_step: float) -> StepLine:
+    """The weighted straight line in dt through runs of one state point at ``steps`` (time units) with means
+    ``values`` and standard errors ``errors`` (positive); at least three runs at two or more steps. Weighted least
+    squares by ``numpy.polyfit`` (weights 1/err, ``cov="unscaled"``: the covariance of absolute errors)."""
+    from scipy.stats import chi2 as chi2_distribution
+
+    dt = np.asarray(steps, dtype=np.float64)
+    x = np.asarray(values, dtype=np.float64)
+    sigma = np.asarray(errors, dtype=np.float64)
+    if dt.ndim != 1 or x.shape != dt.shape or sigma.shape != dt.shape or dt.size < 3 or np.unique(dt).size < 2:
+        raise ValueError(f"steps, values, errors: need three 1-D arrays of one length >= 3 with two or more distinct "
+                         f"steps (got {dt.shape}, {x.shape}, {sigma.shape})")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(sigma)) and np.all(sigma > 0) and np.all(dt > 0)):
+        raise ValueError("steps, values, errors: must be finite, steps > 0 and errors > 0")
+    if not (math.isfinite(reference_step) and reference_step > 0):
+        raise ValueError(f"reference_step: must be finite and > 0 (got {reference_step})")
+    (slope, intercept), covariance = np.polyfit(dt, x, 1, w=1.0 / sigma, cov="unscaled")
+    chi2 = float(np.sum(((x - intercept - slope * dt) / sigma) ** 2))
+    dof = dt.size - 2
+    # d(bias)/d(slope, intercept) for bias = slope reference_step / intercept (polyfit's order: slope first)
+    gradient = np.array([reference_step / intercept, -slope * reference_step / intercept**2])
+    return StepLine(float(intercept), float(math.sqrt(covariance[1, 1])), float(slope),
+                    float(math.sqrt(covariance[0, 0])), chi2, dof, float(chi2_distribution.sf(chi2, dof)),
+                    float(slope * reference_step / intercept), float(math.sqrt(gradient @ covariance @ gradient)))
+
+
 def combine_seeds(means: ArrayLike, errors: ArrayLike) -> SeedCombination:
     """Combine the means and standard errors of independent runs of one state point."""
     values = np.asarray(means, dtype=np.float64)

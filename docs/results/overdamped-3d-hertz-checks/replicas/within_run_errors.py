@@ -19,10 +19,13 @@ mean, chi^2 about it with its p-value, and the runs' standard deviation over the
 runs, of the reference-step runs alone, of the overlap-rule runs alone and of every run at 0.63-0.76x the
 reference step (the rule's and small-step's; tiny-step's 0.33x is compared, not pooled; each group once there are
 two); and each other run, and the weighted means of the
-last two groups, against the reference runs' mean (``against_reference.csv``: ratio and z).
+last two groups, against the reference runs' mean (``against_reference.csv``: ratio and z); each 0.33x run (and
+their weighted mean once there are two) against the 0.63-0.76x group's (``against_smaller_step.csv``); and the
+weighted straight line O = O_0 + c dt through every run at its production step (``step_line.csv``, with chi^2 and
+the reference step's bias c dt_ref / O_0; jamrheo.statistics.step_line).
 
 Usage, from the repository root (reads the committed timeseries.h5 and summary.json of each finished run, writes
-the three CSV files beside this file and prints them):
+the CSV files beside this file and prints them):
 
     python docs/results/overdamped-3d-hertz-checks/replicas/within_run_errors.py
 """
@@ -40,7 +43,7 @@ import numpy as np
 from pymbar import timeseries
 
 from jamrheo import io
-from jamrheo.statistics import blocking_estimate, integrated_autocorrelation_time, weighted_mean
+from jamrheo.statistics import blocking_estimate, integrated_autocorrelation_time, step_line, weighted_mean
 
 HERE = Path(__file__).resolve().parent
 #: where the finished runs of the point are, and how each is named: seed 1 at the reference step (time-step/),
@@ -106,17 +109,36 @@ def between_runs(summaries: dict[str, dict[str, float]], group: str) -> list[dic
     return rows
 
 
-def against(summary: dict[str, float], reference: list[dict[str, Any]], label: str) -> list[dict[str, Any]]:
-    """Per observable: one run over the weighted mean of ``reference`` (rows of ``between_runs``), with the error
-    of the ratio and z = (run - mean) / sqrt(err_run^2 + err_mean^2)."""
+def against(summary: dict[str, float], reference: list[dict[str, Any]], label: str,
+            column: str = "over_reference_mean") -> list[dict[str, Any]]:
+    """Per observable: one run over the weighted mean of ``reference`` (rows of ``between_runs``) in ``column``,
+    with the error of the ratio and z = (run - mean) / sqrt(err_run^2 + err_mean^2)."""
     rows = []
     for row in reference:
         name, mean, mean_err = row["observable"], row["weighted_mean"], row["weighted_mean_err"]
         value, error = summary[name], summary[f"{name}_err"]
         ratio = value / mean
-        rows.append({"run": label, "observable": name, "over_reference_mean": ratio,
-                     "over_reference_mean_err": ratio * float(np.hypot(error / value, mean_err / mean)),
+        rows.append({"run": label, "observable": name, column: ratio,
+                     f"{column}_err": ratio * float(np.hypot(error / value, mean_err / mean)),
                      "z": (value - mean) / float(np.hypot(error, mean_err))})
+    return rows
+
+
+def lines_in_step(summaries: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per observable: the weighted line O = O_0 + c dt through every run at its production step
+    (``jamrheo.statistics.step_line``), with the reference step's relative bias c dt_ref / O_0."""
+    rows = []
+    for name in OBSERVABLES:
+        dt = [summary["dt"] for summary in summaries.values()]
+        values = [summary[name] for summary in summaries.values()]
+        errors = [summary[f"{name}_err"] for summary in summaries.values()]
+        if not (np.all(np.isfinite(values)) and np.all(np.isfinite(errors))):
+            continue  # xi of a run with too few correlation blocks (between_runs says so)
+        line = step_line(dt, values, errors, REFERENCE_STEP)
+        rows.append({"observable": name, "n_runs": len(dt), "intercept": line.intercept,
+                     "intercept_err": line.intercept_err, "chi2_line": line.chi2, "dof": line.dof,
+                     "p_line": line.p_value, "reference_step_bias": line.reference_bias,
+                     "reference_step_bias_err": line.reference_bias_err})
     return rows
 
 
@@ -211,6 +233,21 @@ def main() -> int:
                                         (f"{row['observable']}_err", "weighted_mean_err"))}
             compared += against(mean, reference_rows, f"{group}: weighted mean of {rows[0]['n_runs']} runs")
     write_csv(HERE / "against_reference.csv", compared)
+    # the 0.33x runs against the 0.63-0.76x group: a first-order step bias would put them lower still
+    finest = {label: summary for label, summary in summaries.items() if "(tiny-step)" in label}
+    finest_rows = between_runs(finest, "0.33x step") if len(finest) > 1 else []
+    against_smaller = [row for label, summary in finest.items()
+                       for row in against(summary, smaller_rows, label, "over_smaller_step_mean")]
+    if finest_rows:
+        mean = {key: row[column] for row in finest_rows
+                for key, column in ((row["observable"], "weighted_mean"),
+                                    (f"{row['observable']}_err", "weighted_mean_err"))}
+        against_smaller += against(mean, smaller_rows, f"0.33x step: weighted mean of {len(finest)} runs",
+                                   "over_smaller_step_mean")
+    if against_smaller and smaller_rows:
+        write_csv(HERE / "against_smaller_step.csv", against_smaller)
+    if len({summary["dt"] for summary in summaries.values()}) > 1:
+        write_csv(HERE / "step_line.csv", lines_in_step(summaries))
     return 0
 
 

@@ -18,8 +18,8 @@ P_zz, T and xi this writes
   density the seeds' means differ by more than their stated errors, so the paired ratios remove a seed's lasting
   offset that the per-step means carry;
 - ``ladder_fit.csv``: per observable, chi^2 of "no step effect" (one constant through every run) with its
-  p-value, and the weighted straight line in dt through every run (scipy.optimize.curve_fit with
-  absolute_sigma: the errors are the runs' own), its slope over its error, its intercept O_0 (the dt -> 0
+  p-value, and the weighted straight line in dt through every run (jamrheo.statistics.step_line: the errors are
+  the runs' own), its slope over its error, its intercept O_0 (the dt -> 0
   extrapolation) and the reference step's relative bias c dt_ref / O_0 with its error from the fit's covariance.
 
 Usage, from the repository root (reads each finished run's summary.json, writes the tables into the folder):
@@ -39,9 +39,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import stats
 
-from jamrheo.statistics import WeightedMean, weighted_mean
+from jamrheo import io
+from jamrheo.statistics import WeightedMean, step_line, weighted_mean
 
 HERE = Path(__file__).resolve().parent
 #: the reference step of overdamped Hertz (docs/conventions.md), the default ladder's
@@ -137,24 +138,18 @@ def fits(runs: list[dict[str, Any]], reference_step: float) -> list[dict[str, An
                                "weighted_mean": constant, "weighted_mean_err": constant_error,
                                "chi2_constant": chi2, "p_constant": p_value}
         if len(set(dt)) >= 2 and len(runs) >= 3 and math.isfinite(constant):
-            (intercept, slope), covariance = optimize.curve_fit(lambda x, a, b: a + b * x, dt, values,
-                                                                p0=(constant, 0.0), sigma=errors,
-                                                                absolute_sigma=True)
-            residual = float(np.sum(((values - intercept - slope * dt) / errors) ** 2))
-            gradient = np.array([-slope * reference_step / intercept**2, reference_step / intercept])
-            row.update({"intercept": intercept, "intercept_err": math.sqrt(covariance[0, 0]), "slope": slope,
-                        "slope_err": math.sqrt(covariance[1, 1]),
-                        "slope_over_error": slope / math.sqrt(covariance[1, 1]),
-                        "chi2_line": residual, "p_line": float(stats.chi2.sf(residual, len(runs) - 2)),
-                        "reference_step_bias": slope * reference_step / intercept,
-                        "reference_step_bias_err": float(math.sqrt(gradient @ covariance @ gradient))})
+            line = step_line(dt, values, errors, reference_step)
+            row.update({"intercept": line.intercept, "intercept_err": line.intercept_err, "slope": line.slope,
+                        "slope_err": line.slope_err, "slope_over_error": line.slope / line.slope_err,
+                        "chi2_line": line.chi2, "p_line": line.p_value, "reference_step_bias": line.reference_bias,
+                        "reference_step_bias_err": line.reference_bias_err})
         rows.append(row)
     return rows
 
 
 def write(path: Path, table: list[dict[str, Any]]) -> None:
     columns = list(dict.fromkeys(key for row in table for key in row))
-    with path.open("w", newline="") as handle:
+    with io.atomic_path(path) as temporary, open(temporary, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=columns)
         writer.writeheader()
         writer.writerows({key: (f"{value:.6g}" if isinstance(value, float) else value) for key, value in row.items()}

@@ -37,6 +37,7 @@ nav:
       - "Checks of the quick reproduction": results/quick-checks/README.md
       - "Overdamped 3D: Hatano's β claim": results/overdamped-3d/README.md
       - "Overdamped 2D: Olsson and Teitel's system": results/ot2d/README.md
+      - "Overdamped 3D: the time step near φ_J": results/overdamped-3d-checks/step-ladder/README.md
       - "Checks of the overdamped Hertz preset": results/overdamped-3d-hertz-checks/README.md
       - "Finite size: N = 500 to 8000": results/finite-size/README.md
       - "Pilot study: linear model, N = 1000": studies/pilot-linear.md

@@ -196,7 +196,7 @@ def test_the_step_line_of_hand_worked_runs():
     assert line.reference_bias_err == pytest.approx(bias_variance**0.5, rel=1e-12)
     bad_inputs = (([1.0, 1.0, 1.0], [1.0, 2.0, 3.0], [1.0, 1.0, 1.0]), ([1.0, 2.0], [1.0, 2.0], [1.0, 1.0]),
                   ([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], [1.0, 0.0, 1.0]), ([1.0, 2.0, 3.0], [1.0, np.nan, 3.0], [1.0] * 3),
-                  ([0.0, 2.0, 3.0], [1.0, 2.0, 3.0], [1.0] * 3))
+                  ([0.0, 2.0, 3.0], [1.0, 2.0, 3.0], [1.0] * 3), ([1.0, 2.0, np.inf], [1.0, 2.0, 3.0], [1.0] * 3))
     for steps, values, errors in bad_inputs:
         with pytest.raises(ValueError, match=r"^steps, values, errors: "):
             step_line(steps, values, errors, reference_step=1.0)
@@ -219,6 +219,7 @@ def test_the_step_line_errors_are_the_scatter_of_its_fits():
     fits = [step_line(steps, truth + errors * rng.standard_normal(6), errors, reference_step=3.0) for _ in range(4000)]
     tolerance = 4 * 2**-0.5 / np.sqrt(4000)
     assert np.std([fit.slope for fit in fits], ddof=1) == pytest.approx(fits[0].slope_err, rel=tolerance)
+    assert np.std([fit.intercept for fit in fits], ddof=1) == pytest.approx(fits[0].intercept_err, rel=tolerance)
     bias_errors = np.array([fit.reference_bias_err for fit in fits])
     assert np.std([fit.reference_bias for fit in fits], ddof=1) == pytest.approx(bias_errors.mean(), rel=tolerance)
     assert np.mean([fit.reference_bias for fit in fits]) == pytest.approx(

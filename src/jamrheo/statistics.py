@@ -343,7 +343,8 @@ class StepLine:
         chi2, dof, p_value: chi^2 of the runs about the line, n - 2 degrees of freedom, and its upper-tail
             probability (``scipy.stats.chi2.sf``): small when the runs fit no straight line within their errors.
         reference_bias, reference_bias_err: slope reference_step / intercept, the relative bias of a run at
-            ``reference_step`` (positive: that step reads O high), with its error from the covariance.
+            ``reference_step`` (for an O with a positive intercept, positive: that step reads O high), with its
+            error from the covariance to first order; meaningless where the intercept is near 0.
     """
 
     intercept: float
@@ -369,7 +370,8 @@ def step_line(steps: ArrayLike, values: ArrayLike, errors: ArrayLike, reference_
     if dt.ndim != 1 or x.shape != dt.shape or sigma.shape != dt.shape or dt.size < 3 or np.unique(dt).size < 2:
         raise ValueError(f"steps, values, errors: need three 1-D arrays of one length >= 3 with two or more distinct "
                          f"steps (got {dt.shape}, {x.shape}, {sigma.shape})")
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(sigma)) and np.all(sigma > 0) and np.all(dt > 0)):
+    if not (np.all(np.isfinite(dt)) and np.all(np.isfinite(x)) and np.all(np.isfinite(sigma)) and np.all(sigma > 0)
+            and np.all(dt > 0)):
         raise ValueError("steps, values, errors: must be finite, steps > 0 and errors > 0")
     if not (math.isfinite(reference_step) and reference_step > 0):
         raise ValueError(f"reference_step: must be finite and > 0 (got {reference_step})")

@@ -1,7 +1,8 @@
 """The runs of phi = 0.652, gamma = 1e-3 (overdamped Hertz, N = 500) against each other and against their errors.
 
-Four runs of this point, three at the reference step and one under the overlap rule, do not agree within the
-errors they state (../README.md, "Independent runs"). Is each stated error what other estimators of the same
+The runs of this point (three at the reference step, three under the overlap rule, one at 0.66x and the 0.33x
+runs, each at its own step throughout) do not all agree within the errors they state (../README.md, top; written
+first for the four runs of "Independent runs" there). Is each stated error what other estimators of the same
 series give? If part of the variance of a run's mean sat in a mode slower than its error estimator sees, but
 within the run, estimators with another reach would show it (none sees a mode slower than the run itself). For
 S, P_zz and T over each run's production this prints the stated error (sigma sqrt(tau / n), tau from emcee's
@@ -50,7 +51,7 @@ HERE = Path(__file__).resolve().parent
 #: seed 1 under the overlap rule (the preset's; independent of the first after its switch at strain 1, since the
 #: two differ by 1% in S at strain 1.08: ../README.md), seeds 2 and 3 at the reference
 #: step (replicas/) and under the overlap rule (../overlap-replicas/), seed 4 at the rule's step throughout
-#: (../small-step/), seed 5 at 0.33x the reference step throughout (../tiny-step/)
+#: (../small-step/), seeds 5 and 6 at 0.33x the reference step throughout (../tiny-step/)
 WORKSPACES = {
     "time-step": HERE.parent / "time-step" / "workspace" / "workspace",
     "preset": HERE.parents[1] / "overdamped-3d-hertz" / "workspace" / "workspace",
@@ -136,7 +137,8 @@ def lines_in_step(summaries: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
             continue  # xi of a run with too few correlation blocks (between_runs says so)
         line = step_line(dt, values, errors, REFERENCE_STEP)
         rows.append({"observable": name, "n_runs": len(dt), "intercept": line.intercept,
-                     "intercept_err": line.intercept_err, "chi2_line": line.chi2, "dof": line.dof,
+                     "intercept_err": line.intercept_err, "slope": line.slope, "slope_err": line.slope_err,
+                     "chi2_line": line.chi2, "dof": line.dof,
                      "p_line": line.p_value, "reference_step_bias": line.reference_bias,
                      "reference_step_bias_err": line.reference_bias_err})
     return rows

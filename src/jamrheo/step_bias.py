@@ -12,9 +12,10 @@ the branches separate. What this measures, per branch against the finest:
 - the *separation strain*, and the largest deviation of each observable before it. The branches stay within
   SEPARATED of each other in S and P_zz up to there, so a step that shifted the mean of S or P_zz by much more than
   that would have shown within about one correlation strain, the time the stresses take to relax to their mean.
-  That is a heuristic bound, not a measurement, of the step's effect on the means, and it can fail: at
+  That is a heuristic bound, not a measurement, of the step's effect on the means, and it may fail: at
   overdamped Hertz phi = 0.652, gamma = 1e-3 it bounded the effect at about 2%, and independent runs at 1 and
-  at 0.63-0.76 times the step differ by 13% (docs/results/overdamped-3d-hertz-checks/).
+  at 0.63-0.76 times the step differ by 13%, though whether by the step is open (a run at 0.33 times lands
+  between them; docs/results/overdamped-3d-hertz-checks/).
 
 Every branch samples the same instants: the branch point is moved (at the configured step) to a whole number of
 sampling intervals of ``sample_every`` configured steps, and a branch at ``factor`` times the step samples every

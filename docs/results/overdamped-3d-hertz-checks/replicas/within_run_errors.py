@@ -125,12 +125,19 @@ def against(summary: dict[str, float], reference: list[dict[str, Any]], label: s
     return rows
 
 
+def group_mean(rows: list[dict[str, Any]]) -> dict[str, float]:
+    """A group's weighted means (rows of ``between_runs``) as a summary of one run, for ``against``."""
+    return {key: row[column] for row in rows
+            for key, column in ((row["observable"], "weighted_mean"),
+                                (f"{row['observable']}_err", "weighted_mean_err"))}
+
+
 def lines_in_step(summaries: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
     """Per observable: the weighted line O = O_0 + c dt through every run at its production step
     (``jamrheo.statistics.step_line``), with the reference step's relative bias c dt_ref / O_0."""
     rows = []
+    dt = [summary["dt"] for summary in summaries.values()]
     for name in OBSERVABLES:
-        dt = [summary["dt"] for summary in summaries.values()]
         values = [summary[name] for summary in summaries.values()]
         errors = [summary[f"{name}_err"] for summary in summaries.values()]
         if not (np.all(np.isfinite(values)) and np.all(np.isfinite(errors))):
@@ -230,10 +237,8 @@ def main() -> int:
                 for row in against(summary, reference_rows, label)]
     for group, rows in (("overlap rule", rule_rows), ("smaller step", smaller_rows)):
         if rows:  # the group's weighted mean against the reference runs'
-            mean = {key: row[column] for row in rows
-                    for key, column in ((row["observable"], "weighted_mean"),
-                                        (f"{row['observable']}_err", "weighted_mean_err"))}
-            compared += against(mean, reference_rows, f"{group}: weighted mean of {rows[0]['n_runs']} runs")
+            compared += against(group_mean(rows), reference_rows,
+                                f"{group}: weighted mean of {rows[0]['n_runs']} runs")
     write_csv(HERE / "against_reference.csv", compared)
     # the 0.33x runs against the 0.63-0.76x group: a first-order step bias would put them lower still
     finest = {label: summary for label, summary in summaries.items() if "(tiny-step)" in label}
@@ -241,11 +246,8 @@ def main() -> int:
     against_smaller = [row for label, summary in finest.items()
                        for row in against(summary, smaller_rows, label, "over_smaller_step_mean")]
     if finest_rows:
-        mean = {key: row[column] for row in finest_rows
-                for key, column in ((row["observable"], "weighted_mean"),
-                                    (f"{row['observable']}_err", "weighted_mean_err"))}
-        against_smaller += against(mean, smaller_rows, f"0.33x step: weighted mean of {len(finest)} runs",
-                                   "over_smaller_step_mean")
+        against_smaller += against(group_mean(finest_rows), smaller_rows,
+                                   f"0.33x step: weighted mean of {len(finest)} runs", "over_smaller_step_mean")
     if against_smaller and smaller_rows:
         write_csv(HERE / "against_smaller_step.csv", against_smaller)
     if len({summary["dt"] for summary in summaries.values()}) > 1:

@@ -309,6 +309,15 @@ class WeightedMean:
     p_value: float
 
 
+def weighable(values: ArrayLike, errors: ArrayLike) -> bool:
+    """Whether measurements can enter a 1/err^2 weighting (``weighted_mean``, ``step_line``): every value finite,
+    every error finite and > 0. A caller holding a run without a usable value (xi of a run with too few
+    correlation blocks is NaN, run.py) asks this first and reports NaN rather than stop."""
+    x = np.asarray(values, dtype=np.float64)
+    sigma = np.asarray(errors, dtype=np.float64)
+    return bool(np.all(np.isfinite(x)) and np.all(np.isfinite(sigma)) and np.all(sigma > 0))
+
+
 def weighted_mean(values: ArrayLike, errors: ArrayLike) -> WeightedMean:
     """The 1/err^2-weighted mean of independent ``values`` with standard errors ``errors`` (positive), and the
     chi^2 test of their consistency; see ``WeightedMean``."""
@@ -318,7 +327,7 @@ def weighted_mean(values: ArrayLike, errors: ArrayLike) -> WeightedMean:
     sigma = np.asarray(errors, dtype=np.float64)
     if x.ndim != 1 or x.shape != sigma.shape or x.size < 1:
         raise ValueError(f"values, errors: need two 1-D arrays of one length >= 1 (got {x.shape}, {sigma.shape})")
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(sigma)) and np.all(sigma > 0)):
+    if not weighable(x, sigma):
         raise ValueError("values, errors: must be finite, errors > 0")
     weights = sigma**-2.0
     mean = float(np.sum(weights * x) / np.sum(weights))
@@ -370,8 +379,7 @@ def step_line(steps: ArrayLike, values: ArrayLike, errors: ArrayLike, reference_
     if dt.ndim != 1 or x.shape != dt.shape or sigma.shape != dt.shape or dt.size < 3 or np.unique(dt).size < 2:
         raise ValueError(f"steps, values, errors: need three 1-D arrays of one length >= 3 with two or more distinct "
                          f"steps (got {dt.shape}, {x.shape}, {sigma.shape})")
-    if not (np.all(np.isfinite(dt)) and np.all(np.isfinite(x)) and np.all(np.isfinite(sigma)) and np.all(sigma > 0)
-            and np.all(dt > 0)):
+    if not (weighable(x, sigma) and np.all(np.isfinite(dt)) and np.all(dt > 0)):
         raise ValueError("steps, values, errors: must be finite, steps > 0 and errors > 0")
     if not (math.isfinite(reference_step) and reference_step > 0):
         raise ValueError(f"reference_step: must be finite and > 0 (got {reference_step})")

@@ -44,7 +44,7 @@ import numpy as np
 from pymbar import timeseries
 
 from jamrheo import io
-from jamrheo.statistics import blocking_estimate, integrated_autocorrelation_time, step_line, weighted_mean
+from jamrheo.statistics import blocking_estimate, integrated_autocorrelation_time, step_line, weighable, weighted_mean
 
 HERE = Path(__file__).resolve().parent
 #: where the finished runs of the point are, and how each is named: seed 1 at the reference step (time-step/),
@@ -95,7 +95,7 @@ def between_runs(summaries: dict[str, dict[str, float]], group: str) -> list[dic
     for name in OBSERVABLES:
         values = np.array([summary[name] for summary in summaries.values()])
         errors = np.array([summary[f"{name}_err"] for summary in summaries.values()])
-        if not (values.size > 1 and np.all(np.isfinite(values)) and np.all(errors > 0)):
+        if not (values.size > 1 and weighable(values, errors)):
             # a run with too few correlation blocks has xi NaN (run.py): its row says so rather than stop the script.
             # On purpose one such run blanks its group's xi (a mean over some of a group's runs would be another
             # group), and a group of one run has no scatter to test (its run is read alone in against())
@@ -140,7 +140,7 @@ def lines_in_step(summaries: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
     for name in OBSERVABLES:
         values = [summary[name] for summary in summaries.values()]
         errors = [summary[f"{name}_err"] for summary in summaries.values()]
-        if not (np.all(np.isfinite(values)) and np.all(np.isfinite(errors))):
+        if not weighable(values, errors):
             continue  # xi of a run with too few correlation blocks (between_runs says so)
         line = step_line(dt, values, errors, REFERENCE_STEP)
         rows.append({"observable": name, "n_runs": len(dt), "intercept": line.intercept,

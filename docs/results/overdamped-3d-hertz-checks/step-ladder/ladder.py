@@ -42,7 +42,7 @@ import numpy as np
 from scipy import stats
 
 from jamrheo import io
-from jamrheo.statistics import WeightedMean, step_line, weighted_mean
+from jamrheo.statistics import WeightedMean, step_line, weighable, weighted_mean
 
 HERE = Path(__file__).resolve().parent
 #: the reference step of overdamped Hertz (docs/conventions.md), the default ladder's
@@ -68,10 +68,9 @@ def finished_runs(folder: Path, reference_step: float) -> list[dict[str, Any]]:
 def weighted_or_nan(values: Any, errors: Any) -> WeightedMean:
     """``weighted_mean``, or NaN throughout where a run has no usable value or error (xi is NaN for a run with too
     few correlation blocks, run.py): that observable's rows say so instead of stopping the script."""
-    x, sigma = np.asarray(values, dtype=float), np.asarray(errors, dtype=float)
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(sigma)) and np.all(sigma > 0)):
-        return WeightedMean(math.nan, math.nan, math.nan, x.size - 1, math.nan)
-    return weighted_mean(x, sigma)
+    if not weighable(values, errors):
+        return WeightedMean(math.nan, math.nan, math.nan, len(values) - 1, math.nan)
+    return weighted_mean(values, errors)
 
 
 def per_step(runs: list[dict[str, Any]], reference_step: float) -> list[dict[str, Any]]:

@@ -232,17 +232,18 @@ def main() -> int:
     smaller = {label: summary for label, summary in summaries.items()
                if label not in reference and "(tiny-step)" not in label}
     smaller_rows = between_runs(smaller, "smaller step") if len(smaller) > 1 else []
-    write_csv(HERE / "between_runs.csv", between_runs(summaries, "all") + reference_rows + rule_rows + smaller_rows)
+    finest = {label: summary for label, summary in summaries.items() if "(tiny-step)" in label}
+    finest_rows = between_runs(finest, "0.33x step") if len(finest) > 1 else []
+    write_csv(HERE / "between_runs.csv",
+              between_runs(summaries, "all") + reference_rows + rule_rows + smaller_rows + finest_rows)
     compared = [row for label, summary in summaries.items() if label not in reference
                 for row in against(summary, reference_rows, label)]
-    for group, rows in (("overlap rule", rule_rows), ("smaller step", smaller_rows)):
+    for group, rows in (("overlap rule", rule_rows), ("smaller step", smaller_rows), ("0.33x step", finest_rows)):
         if rows:  # the group's weighted mean against the reference runs'
             compared += against(group_mean(rows), reference_rows,
                                 f"{group}: weighted mean of {rows[0]['n_runs']} runs")
     write_csv(HERE / "against_reference.csv", compared)
     # the 0.33x runs against the 0.63-0.76x group: a first-order step bias would put them lower still
-    finest = {label: summary for label, summary in summaries.items() if "(tiny-step)" in label}
-    finest_rows = between_runs(finest, "0.33x step") if len(finest) > 1 else []
     against_smaller = [row for label, summary in finest.items()
                        for row in against(summary, smaller_rows, label, "over_smaller_step_mean")]
     if finest_rows:

@@ -170,14 +170,16 @@ def test_the_weighted_mean_of_hand_worked_measurements():
 def test_weighable_is_the_guard_of_the_weighted_mean_and_the_step_line():
     """What the scripts ask before weighting must be exactly what weighted_mean accepts: finite values, finite
     errors > 0 (a NaN xi, an infinite or zero error each fail it)."""
-    from jamrheo.statistics import weighable, weighted_mean
+    from jamrheo.statistics import step_line, weighable, weighted_mean
 
-    assert weighable([1.0, 2.0], [0.1, 0.2]) and weighable(np.array([3.0]), np.array([1e-300]))
+    assert weighable([1.0, 2.0], [0.1, 0.2]) and weighable(np.array([3.0]), np.array([1e-3]))
     for values, errors in (([1.0, np.nan], [0.1, 0.1]), ([1.0, 2.0], [0.1, np.nan]), ([1.0, 2.0], [0.1, np.inf]),
                            ([np.inf, 2.0], [0.1, 0.1]), ([1.0, 2.0], [0.1, 0.0]), ([1.0, 2.0], [0.1, -0.1])):
         assert not weighable(values, errors)
         with pytest.raises(ValueError, match=r"^values, errors: must be finite"):
             weighted_mean(values, errors)
+        with pytest.raises(ValueError, match=r"^steps, values, errors: must be finite"):
+            step_line([1.0, 2.0, 3.0], [*values, 1.5], [*errors, 0.1], reference_step=3.0)
 
 
 def test_the_weighted_mean_test_rejects_consistent_measurements_at_its_stated_rate():

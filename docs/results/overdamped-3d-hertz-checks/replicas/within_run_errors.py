@@ -17,10 +17,10 @@ integrated_time with Sokal's window c = 5: jamrheo.statistics), and beside it, a
 
 It also writes the comparison between the runs (``between_runs.csv``): per observable, ξ included, the weighted
 mean, chi^2 about it with its p-value, and the runs' standard deviation over their mean stated error, of all the
-runs, of the reference-step runs alone, of the overlap-rule runs alone and of every run at 0.63-0.76x the
-reference step (the rule's and small-step's; tiny-step's 0.33x is compared, not pooled; each group once there are
-two); and each other run, and the weighted means of the
-last two groups, against the reference runs' mean (``against_reference.csv``: ratio and z); each 0.33x run (and
+runs, of the reference-step runs alone, of the overlap-rule runs alone, of every run at 0.63-0.76x the
+reference step (the rule's and small-step's) and of the 0.33x runs (tiny-step's, not pooled with the 0.63-0.76x
+ones; each group once there are two); and each other run, and the weighted means of the overlap-rule, 0.63-0.76x
+and 0.33x groups, against the reference runs' mean (``against_reference.csv``: ratio and z); each 0.33x run (and
 their weighted mean once there are two) against the 0.63-0.76x group's (``against_smaller_step.csv``); and the
 weighted straight line O = O_0 + c dt through every run at its production step (``step_line.csv``, with chi^2 and
 the reference step's bias c dt_ref / O_0; jamrheo.statistics.step_line).

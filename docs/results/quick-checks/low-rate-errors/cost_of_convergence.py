@@ -8,14 +8,18 @@ point's measured correlation strains (``*_correlation_strain`` of S, P_zz and T 
 the production strain a point needs is that many times the slowest of the three; a 3% target (the preset's)
 needs production x (relative error / 0.03)^2 by 1/sqrt(n) scaling of the errors, as ``run._needed_factor``
 extends. A rerun's cost is the point's ``engine_seconds`` scaled by (transient + new production) / (transient +
-old production). The correlation times come from the capped series themselves and are biased low where those
-are short, so the costs are lower bounds.
+old production). The correlation times come from the capped series themselves, and the estimator reads low on
+series only a few correlation times long (``statistics.integrated_autocorrelation_time``), so the costs are
+lower bounds, except where a series drifts (φ = 0.58, `../../quick/README.md`), which makes its τ read high.
 
-Writes ``cost_of_convergence.csv`` beside this file (one row per point whose S, P_zz or T error is unconverged)
-and prints the totals of two ways to converge them:
+Writes ``cost_of_convergence.csv`` beside this file (one row per point of the preset) and prints:
 
-- converged only: production extended until the errors converge, whatever their size;
-- 3% and converged: the preset's target kept, the caps raised to what convergence needs at each rate.
+- the points with an unconverged S, P_zz or T error, extended alone until their errors converge, whatever
+  their size (jamrheo has no such mode: its extension always aims at ``target_error`` too);
+- the same points with the preset's 3% target kept and the caps raised to what convergence needs at each rate;
+- the whole preset with those caps and its 3% target: the caps enter every point's state point (``RunConfig
+  .identity``), so every point reruns; a point that met its target before the old cap reruns identically, one
+  that stopped at the old cap converged but above 3% extends towards the new one.
 """
 
 from __future__ import annotations
@@ -35,16 +39,17 @@ OBSERVABLES = ("shear_stress", "pressure_zz", "temperature")
 TARGET = 0.03
 
 
-def needs(row: dict[str, str]) -> dict[str, float | str]:
-    """One point: the production strain convergence needs, the one a 3% target needs, and the cost of the first."""
+def needs(row: dict[str, str]) -> dict[str, float | str | bool]:
+    """One point: the production strain convergence needs, the one a 3% target needs, and its cost per strain."""
     production = float(row["production_strain"])
-    converged_strain = max(float(row["inputs.strain"]),
-                           MIN_LENGTH_IN_TAUS * max(float(row[f"{name}_correlation_strain"]) for name in OBSERVABLES))
+    unconverged = [name for name in OBSERVABLES if name in json.loads(row["errors_unconverged"])]
+    converged_strain = max(float(row["inputs.strain"]), MIN_LENGTH_IN_TAUS * max(
+        float(row[f"{name}_correlation_strain"]) for name in OBSERVABLES)) if unconverged else production
     relative = max(float(row[f"{name}_err"]) / abs(float(row[name])) for name in OBSERVABLES)
     engine = float(row["engine_seconds"])
     transient = float(row["inputs.transient"])
     return {"model": row["model.name"], "phi": float(row["phi"]), "rate": float(row["rate"]),
-            "unconverged": " ".join(name for name in OBSERVABLES if name in json.loads(row["errors_unconverged"])),
+            "unconverged": " ".join(unconverged), "target_met": row["target_met"] == "True",
             "transient": transient, "production_strain": production, "largest_relative_error": relative,
             "strain_converged": converged_strain, "strain_3pct": production * (relative / TARGET) ** 2,
             "engine_seconds": engine, "seconds_per_strain": engine / (transient + production)}
@@ -52,16 +57,19 @@ def needs(row: dict[str, str]) -> dict[str, float | str]:
 
 def main() -> None:
     with TABLE.open() as handle:
-        table = [needs(row) for row in csv.DictReader(handle)
-                 if any(name in json.loads(row["errors_unconverged"]) for name in OBSERVABLES)]
+        table = [needs(row) for row in csv.DictReader(handle)]
+    unconverged = [point for point in table if point["unconverged"]]
     # the caps of a rerun: at each rate the largest production strain that convergence needs there
-    caps = {rate: max(float(point["strain_converged"]) for point in table if point["rate"] == rate)
+    caps = {rate: max(float(point["strain_converged"]) for point in unconverged if point["rate"] == rate)
             for rate in {float(point["rate"]) for point in table}}
     for point in table:
         rate, transient = float(point["rate"]), float(point["transient"])
         per_strain = float(point["seconds_per_strain"])
         converged = float(point["strain_converged"])
-        with_target = min(caps[rate], max(converged, float(point["strain_3pct"])))
+        with_target = (float(point["production_strain"]) if point["target_met"]
+                       else min(caps[rate], max(converged, float(point["strain_3pct"]))))
+        point["strain_3pct_and_converged"] = with_target
+        point["misses_3pct_at_new_cap"] = float(point["strain_3pct"]) > with_target * (1 + 1e-9)
         point["seconds_converged"] = per_strain * (transient + converged)
         point["seconds_3pct_and_converged"] = per_strain * (transient + with_target)
     with tempfile.NamedTemporaryFile("w", dir=HERE, delete=False, suffix=".tmp", newline="") as handle:
@@ -70,13 +78,22 @@ def main() -> None:
         writer.writerows({key: f"{value:.4g}" if isinstance(value, float) else value for key, value in point.items()}
                          for point in table)
     os.replace(handle.name, OUTPUT)
-    spent = sum(float(point["engine_seconds"]) for point in table) / 3600
-    print(f"{len(table)} points with an unconverged S, P_zz or T error; their runs took {spent:.1f} core-h")
+    def hours(points: list[dict[str, float | str | bool]], key: str) -> float:
+        return sum(float(point[key]) for point in points) / 3600
+
+    spent, preset = hours(unconverged, "engine_seconds"), hours(table, "engine_seconds")
+    print(f"preset: {len(table)} points, {preset:.1f} core-h of engine time; {len(unconverged)} with an "
+          f"unconverged S, P_zz or T error, {spent:.1f} core-h of it")
     print("caps convergence needs: "
           + ", ".join(f"gamma = {rate:.3g}: {cap:.1f}" for rate, cap in sorted(caps.items())))
-    for key, label in (("seconds_converged", "converged only"), ("seconds_3pct_and_converged", "3% and converged")):
-        total = sum(float(point[key]) for point in table) / 3600
-        print(f"rerun, {label}: {total:.1f} core-h (a lower bound; {total - spent:+.1f} on what they took)")
+    for key, label in (("seconds_converged", "until converged"), ("seconds_3pct_and_converged", "3% target kept")):
+        print(f"those {len(unconverged)} rerun, {label}: {hours(unconverged, key):.1f} core-h")
+    missing = sum(bool(point["misses_3pct_at_new_cap"]) for point in unconverged)
+    print(f"  of them {missing} still above 3% at the raised caps")
+    identical = sum(bool(point["target_met"]) for point in table)
+    print(f"whole preset with the raised caps and the 3% target: {hours(table, 'seconds_3pct_and_converged'):.1f} "
+          f"core-h ({identical} points rerun identically, having met the target before the old cap; "
+          f"{sum(bool(point['misses_3pct_at_new_cap']) for point in table)} still above 3% at the raised caps)")
 
 
 if __name__ == "__main__":

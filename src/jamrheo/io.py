@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import os
@@ -96,6 +97,25 @@ def json_safe(value: Any) -> Any:
 def write_json(target: Path, payload: Mapping[str, Any], replace: bool = True) -> None:
     with atomic_path(target, replace) as temporary:
         temporary.write_text(json.dumps(payload, indent=2, sort_keys=True) + "\n")
+
+
+def write_csv(target: Path, rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = None,
+              float_format: str | None = None) -> None:
+    """``rows`` as a CSV table with a header, written atomically (``atomic_path``).
+
+    ``columns``: the header, in order; by default every key of the rows, in the order first seen. A row without a
+    column leaves its cell empty; a key not in ``columns`` raises ValueError. ``float_format``: a format spec
+    (``".4g"``) applied to every float cell, so that a table read by people shows the digits its errors justify;
+    by default floats are written as ``repr`` writes them (round-trip exact)."""
+    header = list(columns) if columns is not None else list(dict.fromkeys(key for row in rows for key in row))
+
+    def cell(value: Any) -> Any:
+        return format(value, float_format) if float_format is not None and isinstance(value, float) else value
+
+    with atomic_path(target) as temporary, open(temporary, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=header)
+        writer.writeheader()
+        writer.writerows({key: cell(value) for key, value in row.items()} for row in rows)
 
 
 def write_timeseries(

@@ -45,7 +45,6 @@ and is refused when it cannot.
 from __future__ import annotations
 
 import copy
-import csv
 import json
 import math
 import time
@@ -519,10 +518,7 @@ def write_step_bias(result: StepBias, out: Path) -> tuple[Path, Path, Path]:
 
     rows = result.rows()
     csv_path, json_path, figure_path = out / "step_bias.csv", out / "step_bias.json", out / "step_bias.png"
-    with io.atomic_path(csv_path) as temporary, open(temporary, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    io.write_csv(csv_path, rows, list(rows[0]))
     io.write_json(json_path, io.json_safe({
         "config": result.config.identity(), "start_strain": result.start_strain,
         "branch_strain": result.branch_strain, "sample_every": result.sample_every,

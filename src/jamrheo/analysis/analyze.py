@@ -7,7 +7,6 @@ than Bagnold's S ∝ γ².
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -267,10 +266,7 @@ def analyze_table(table: Path, out_dir: Path, options: AnalysisOptions) -> dict[
                     "phi and the flowing regime's (Bagnold 2 inertial, Newtonian 1 overdamped)",
     }
     io.write_json(out_dir / "exponents.json", io.json_safe(payload))
-    with io.atomic_path(out_dir / "exponents.csv") as temporary, open(temporary, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(CSV_COLUMNS))
-        writer.writeheader()
-        writer.writerows(results)
+    io.write_csv(out_dir / "exponents.csv", results, CSV_COLUMNS)
     return payload
 
 

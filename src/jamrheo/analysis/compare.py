@@ -19,7 +19,6 @@ weights the points by their errors, so a few precise points dominate it: the per
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -241,13 +240,12 @@ def write_comparison(comparison: Comparison, out_dir: Path, labels: tuple[str, s
     ``comparison.png`` / ``.pdf`` (B/A against φ, one panel per observable) in ``out_dir``; returns the paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
     csv_path = out_dir / "comparison.csv"
-    with io.atomic_path(csv_path) as temporary, open(temporary, "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(CSV_COLUMNS)
-        for point in comparison.points:
-            numbers = (point.value_a, point.error_a, point.value_b, point.error_b, point.ratio, point.ratio_err,
-                       point.z)
-            writer.writerow([*point.key, point.observable, *csv_number_cells(numbers), point.marked])
+    rows = []
+    for point in comparison.points:
+        numbers = (point.value_a, point.error_a, point.value_b, point.error_b, point.ratio, point.ratio_err, point.z)
+        rows.append(dict(zip(CSV_COLUMNS, [*point.key, point.observable, *csv_number_cells(numbers), point.marked],
+                             strict=True)))
+    io.write_csv(csv_path, rows, CSV_COLUMNS)
     json_path = out_dir / "comparison.json"
     io.write_json(json_path, io.json_safe({"labels": list(labels), "consistency_p": CONSISTENCY_P,
                                            "verdicts": [vars(verdict) for verdict in comparison.verdicts],

@@ -19,7 +19,6 @@ failed or empty point) leaves that pair out of the verdict and is counted (``lef
 
 from __future__ import annotations
 
-import csv
 import math
 import numbers
 from collections import defaultdict
@@ -240,15 +239,14 @@ def write_finite_size(result: FiniteSize, out_dir: Path) -> list[Path]:
     ``finite_size.png`` / ``.pdf`` (``finite_size_figure``) in ``out_dir``; returns the paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
     csv_path = out_dir / "finite_size.csv"
-    with io.atomic_path(csv_path) as temporary, open(temporary, "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(CSV_COLUMNS)
-        for pair in result.pairs:
-            point = pair.comparison
-            numbers = (point.value_b, point.error_b, point.value_a, point.error_a, point.ratio, point.ratio_err,
-                       point.z)
-            writer.writerow([*point.key, point.observable, pair.n, pair.n_ref, *csv_number_cells(numbers),
-                             point.marked, pair.seeds, pair.seeds_ref])
+    rows = []
+    for pair in result.pairs:
+        point = pair.comparison
+        numbers = (point.value_b, point.error_b, point.value_a, point.error_a, point.ratio, point.ratio_err, point.z)
+        rows.append(dict(zip(CSV_COLUMNS, [*point.key, point.observable, pair.n, pair.n_ref,
+                                           *csv_number_cells(numbers), point.marked, pair.seeds, pair.seeds_ref],
+                             strict=True)))
+    io.write_csv(csv_path, rows, CSV_COLUMNS)
     json_path = out_dir / "finite_size.json"
     verdicts = []
     for size_verdict in result.verdicts:

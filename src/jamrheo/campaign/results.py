@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import time
@@ -35,10 +34,7 @@ def write_table(rows: list[dict[str, Any]], csv_path: Path, parquet_path: Path) 
     """``rows`` as CSV (columns sorted, job ids first) and, with pyarrow, as Parquet."""
     first = [column for column in ("job_id", "job_ids") if any(column in row for row in rows)]
     columns = first + sorted({key for row in rows for key in row} - set(first))
-    with io.atomic_path(csv_path) as temporary, open(temporary, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
+    io.write_csv(csv_path, rows, columns)
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq

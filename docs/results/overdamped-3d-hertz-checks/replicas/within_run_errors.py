@@ -33,7 +33,6 @@ the CSV files beside this file and prints them):
 
 from __future__ import annotations
 
-import csv
 import json
 import sys
 from pathlib import Path
@@ -191,11 +190,7 @@ def batch_error(values: np.ndarray, batches: int) -> float:
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    with io.atomic_path(path) as temporary, open(temporary, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({key: f"{value:.4g}" if isinstance(value, float) else value for key, value in row.items()})
+    io.write_csv(path, rows, list(rows[0]), float_format=".4g")
     print(path.read_text())
 
 

@@ -32,7 +32,6 @@ Usage, from the repository root (reads each finished run's summary.json, writes 
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 from pathlib import Path
@@ -147,12 +146,7 @@ def fits(runs: list[dict[str, Any]], reference_step: float) -> list[dict[str, An
 
 
 def write(path: Path, table: list[dict[str, Any]]) -> None:
-    columns = list(dict.fromkeys(key for row in table for key in row))
-    with io.atomic_path(path) as temporary, open(temporary, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows({key: (f"{value:.6g}" if isinstance(value, float) else value) for key, value in row.items()}
-                         for row in table)
+    io.write_csv(path, table, float_format=".6g")
     print(path.read_text())
 
 

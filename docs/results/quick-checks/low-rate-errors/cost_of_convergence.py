@@ -71,11 +71,7 @@ def main() -> None:
         point["misses_3pct_at_new_cap"] = float(point["strain_3pct"]) > with_target * (1 + 1e-9)
         point["seconds_converged"] = per_strain * (transient + converged)
         point["seconds_3pct_and_converged"] = per_strain * (transient + with_target)
-    with io.atomic_path(OUTPUT) as temporary, open(temporary, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, list(table[0]))
-        writer.writeheader()
-        writer.writerows({key: f"{value:.4g}" if isinstance(value, float) else value for key, value in point.items()}
-                         for point in table)
+    io.write_csv(OUTPUT, table, list(table[0]), float_format=".4g")
     def hours(points: list[dict[str, float | str | bool]], key: str) -> float:
         return sum(float(point[key]) for point in points) / 3600
 

@@ -97,6 +97,19 @@ def test_rate_ranges_and_strain_per_decade():
     assert RateRange(min=1.2345675e-3, max=1.2345675e-3).values() == [1.2345675e-3]
 
 
+def test_a_per_rate_target_error_sets_each_points_own_and_keeps_the_identity_where_unchanged():
+    common = dict(models=["linear"], phi=[0.64], rates=[1e-4, 3e-4, 1e-3, 1e-2], max_strain=10.0, strain=2.0)
+    uniform = CampaignConfig(**common, target_error=0.03)
+    per_rate = CampaignConfig(**common, target_error={"1e-4": 0.2, "1e-3": 0.03})
+    assert [point.target_error for point in per_rate.state_points()] == [0.2, 0.2, 0.03, 0.03]
+    same = [a.identity() == b.identity() for a, b in zip(uniform.state_points(), per_rate.state_points(), strict=True)]
+    assert same == [False, False, True, True]  # only the loosened rates are new points
+    with pytest.raises(ValueError, match="target_error: no entry for rates below"):
+        CampaignConfig(**common, target_error={"1e-3": 0.03})
+    with pytest.raises(ValueError, match="target_error"):
+        CampaignConfig(**common, target_error={"1e-4": 1.5})
+
+
 def test_task_keys_differ_between_stores_with_identical_state_points(tmp_path):
     from jamrheo.campaign import task_key
 

@@ -16,6 +16,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationIn
 from jamrheo.config import PHI_MAX_2D, RunConfig, check_phi_for_dimension, format_validation_error
 
 PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+#: A relative standard error: 0 < target_error < 1 (RunConfig.target_error).
+ErrorFraction = Annotated[float, Field(gt=0.0, lt=1.0, allow_inf_nan=False)]
 
 
 class CampaignError(RuntimeError):
@@ -51,11 +53,13 @@ class RateRange(BaseModel):
 class CampaignConfig(BaseModel):
     """The contents of ``campaign.toml``.
 
-    ``strain``, ``transient`` and ``max_strain`` are either one number for all rates or a table from the
-    lower edge of a rate range to the strain used from that rate up (``{"1e-5" = 2, "1e-3" = 5}``: 2 for
-    1e-5 <= gamma < 1e-3, 5 above). ``target_error`` and ``max_strain`` extend production as in
-    ``RunConfig``. ``dt`` maps a model name to a time step overriding the default; ``dt_rule`` is
-    ``RunConfig.dt_rule`` for every point. ``dynamics``, ``dim`` and
+    ``strain``, ``transient``, ``max_strain`` and ``target_error`` are either one number for all rates or a
+    table from the lower edge of a rate range to the value used from that rate up (``{"1e-5" = 2, "1e-3" = 5}``:
+    2 for 1e-5 <= gamma < 1e-3, 5 above). ``target_error`` and ``max_strain`` extend production as in
+    ``RunConfig``; a per-rate ``target_error`` lets low rates, where a tight error costs most, aim only at a
+    looser one (a point keeps its identity, and so its finished run, if its rate's value is unchanged).
+    ``dt`` maps a model name to a time step overriding the default; ``dt_rule`` is ``RunConfig.dt_rule`` for
+    every point. ``dynamics``, ``dim`` and
     ``drag`` are those of ``RunConfig`` (inertial 3D by default), for every point of the campaign. ``threads``:
     cores per point (``RunConfig.threads``; default: chosen per point from N and the cores each point has).
     ``sort_every``: ``RunConfig.sort_every`` for every point (default: from N).
@@ -74,7 +78,7 @@ class CampaignConfig(BaseModel):
     seeds: Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1)] = [1]
     n: Annotated[int, Field(ge=2)] = 1000
     strain: PositiveFloat | dict[str, PositiveFloat] = 5.0
-    target_error: Annotated[float, Field(gt=0.0, lt=1.0, allow_inf_nan=False)] | None = None
+    target_error: ErrorFraction | dict[str, ErrorFraction] | None = None
     max_strain: PositiveFloat | dict[str, PositiveFloat] | None = None
     transient: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] | dict[str, PositiveFloat] = 1.0
     dt: dict[Literal["linear", "hertz"], PositiveFloat] = {}
@@ -94,7 +98,7 @@ class CampaignConfig(BaseModel):
 
     @model_validator(mode="after")
     def _schedules_cover_rates(self) -> CampaignConfig:
-        for field_name in ("strain", "transient", "max_strain"):
+        for field_name in ("strain", "transient", "max_strain", "target_error"):
             schedule = getattr(self, field_name)
             if isinstance(schedule, dict):
                 edges = _schedule_edges(field_name, schedule)
@@ -120,6 +124,7 @@ class CampaignConfig(BaseModel):
     def state_points(self) -> list[RunConfig]:
         points = []
         capped = self.max_strain is not None
+        targeted = self.target_error is not None
         for model in self.models:
             for phi in self.phi:
                 for rate in self.rate_values():
@@ -128,7 +133,7 @@ class CampaignConfig(BaseModel):
                             model=model, dynamics=self.dynamics, dim=self.dim, drag=self.drag,
                             phi=phi, rate=rate, seed=seed, n=self.n,
                             strain=self._for_rate("strain", rate), transient=self._for_rate("transient", rate),
-                            target_error=self.target_error,
+                            target_error=self._for_rate("target_error", rate) if targeted else None,
                             max_strain=self._for_rate("max_strain", rate) if capped else None,
                             dt=self.dt.get(model), dt_rule=self.dt_rule, skin=self.skin, snapshots=self.snapshots,
                             threads=self.threads, sort_every=self.sort_every,

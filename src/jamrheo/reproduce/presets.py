@@ -332,7 +332,7 @@ def describe_preset(preset: Preset, workers: int = DEFAULT_WORKERS) -> str:
     ]
     if getattr(campaign, "target_error", None) is not None:
         lines.append(f"  max strain {_schedule_text(getattr(campaign, 'max_strain', None))}  (production extended "
-                     f"until the relative error of S, P_zz, T <= {campaign.target_error:g})")
+                     f"until the relative error of S, P_zz, T <= {_schedule_text(campaign.target_error)})")
     if campaign.dt_rule == "overlap":
         lines.append("  time step  dt_rule overlap: each point's production step from its transient's overlaps "
                      f"(1/{OVERLAP_RULE_MAX_SHRINK:g}-{OVERLAP_RULE_MAX_GROWTH:g}x the configured step); the cost "

@@ -53,6 +53,20 @@ def test_overdamped_claims_agree_with_olsson_teitel_numbers_and_disagree_when_sh
     assert three_d[0].verdict == AGREES and three_d[1].verdict == UNDETERMINED and three_d[2].verdict == AGREES
 
 
+def test_b_minus_a_of_a_collapse_whose_b_did_not_move_under_resampling_is_not_judged():
+    """Seen on overdamped-3d-hertz's 12 points: b pinned (b_err 0), and b − a called 6σ from 1.7 on a's error."""
+    pinned = payload(0.44, 1.4, 0.6465)
+    for row in pinned["exponents"]:
+        row.update(b=1.84, b_err=0.0, b_sys=0.04)
+    hatano = evaluate_overdamped_claims(ClaimInputs([], pinned, {}, 0.646, ["linear"]), 3)[0].checks[1]
+    assert "b − a" in hatano.label and hatano.verdict == UNDETERMINED and "b = 1.84 did not move" in hatano.reason
+    moving = payload(0.44, 1.4, 0.6465)
+    for row in moving["exponents"]:
+        row.update(b=1.84, b_err=0.03, b_sys=0.04)
+    judged = evaluate_overdamped_claims(ClaimInputs([], moving, {}, 0.646, ["linear"]), 3)[0].checks[1]
+    assert judged.verdict == DISAGREES
+
+
 def xi_rows(rate_exponent, density_exponent, phi_j=0.646, error=0.02):
     """xi = 0.05 gamma^rate_exponent |Phi|^density_exponent exactly below phi_J, with relative error bars ``error``
     (interior minima): the slopes are exact, so the verdicts test the routing of the numbers, not the noise."""

@@ -24,7 +24,7 @@ from __future__ import annotations
 import html
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -146,6 +146,31 @@ def _not_measurable(value: float, stat: float, sys: float, resolution: float) ->
     if own > resolution:
         return f"error {own:.2g} exceeds the resolution {resolution:g} of this check: cannot tell"
     return None
+
+
+def _degenerate_exponent(row: dict[str, Any] | None) -> str | None:
+    """Why a number derived from the collapse ``row`` (β = b − a, y_γ = a / b) cannot be judged, or None: one of
+    its exponents a, b did not move under resampling. The derived number's own bootstrap error then comes from the
+    other exponent alone and states a precision the pinned fit does not have (seen: b pinned, the same to 4
+    digits for S, P_zz and T, on a 12-point grid with 2 degrees of freedom)."""
+    for exponent in ("a", "b"):
+        value, stat = cell(row, exponent), cell(row, f"{exponent}_err")
+        if _finite(value) and _finite(stat) and stat <= DEGENERATE_ERROR * max(1.0, abs(value)):
+            return (f"{exponent} = {value:.4g} did not move under resampling (a degenerate collapse): a number "
+                    "derived from it cannot be judged")
+    return None
+
+
+def from_collapse(label: str, row: dict[str, Any] | None, column: str, paper: float, paper_err: float,
+                  resolution: float, expected: str | None = None) -> Check:
+    """``compare`` of a number derived from a's and b's collapse (``column`` of ``row``, with ``*_err``, ``*_sys``),
+    undetermined when a or b is degenerate (``_degenerate_exponent``)."""
+    check = compare(label, cell(row, column), cell(row, f"{column}_err"), cell(row, f"{column}_sys"), paper,
+                    paper_err, resolution, expected)
+    problem = _degenerate_exponent(row)
+    if problem is None or check.verdict == UNDETERMINED:
+        return check
+    return replace(check, verdict=UNDETERMINED, reason=problem)
 
 
 def compare(label: str, value: float, stat: float, sys: float, paper: float, paper_err: float,
@@ -448,9 +473,9 @@ def _claim_y_gamma(inputs: ClaimInputs) -> Claim:
             paper, paper_err = PAPER_Y_GAMMA[(model, observable)], _paper_table_error(model, observable)
             symbol = "y_γ" if observable == "shear_stress" else "y'_γ"
             row = exponent_row(inputs.payload, model, observable)
-            claim.checks.append(compare(
-                f"{MODEL_NAME[model]}, {symbol} from the collapse of {SYMBOL[observable]}", cell(row, "y_gamma"),
-                cell(row, "y_gamma_err"), cell(row, "y_gamma_sys"), paper, paper_err, RESOLUTION["y_gamma"]))
+            claim.checks.append(from_collapse(
+                f"{MODEL_NAME[model]}, {symbol} from the collapse of {SYMBOL[observable]}", row, "y_gamma", paper,
+                paper_err, RESOLUTION["y_gamma"]))
             data = _data(inputs.rows, model, observable)
             label = f"{MODEL_NAME[model]}, {symbol} directly: d log {SYMBOL[observable]} / d log γ"
             if data is None:
@@ -615,8 +640,7 @@ def beta_checks(inputs: ClaimInputs, model: str, paper: float, paper_err: float,
     return [
         compare(f"{name}, β of the Olsson–Teitel fit", cell(ot, "beta"), cell(ot, "beta_err"), cell(ot, "beta_sys"),
                 paper, paper_err, resolution, expected),
-        compare(f"{name}, β = b − a of the collapse of S", cell(row, "beta"), cell(row, "beta_err"),
-                cell(row, "beta_sys"), paper, paper_err, resolution, expected),
+        from_collapse(f"{name}, β = b − a of the collapse of S", row, "beta", paper, paper_err, resolution, expected),
     ]
 
 

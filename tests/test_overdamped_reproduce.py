@@ -93,20 +93,6 @@ def test_correlation_length_claim_reads_both_slopes():
     assert "box limit" in box_bound.checks[0].reason
 
 
-def test_two_densities_equally_close_to_phi_j_are_both_checked():
-    """0.641 and 0.651 about 0.646 (quick's grid): equally close to the last bits, so neither is picked by chance."""
-    rows = [{"model": "linear", "phi": phi, "rate": rate, "correlation_length_at_box_limit": False,
-             "correlation_length": 0.5 * rate**-0.25, "correlation_length_err": 0.01 * rate**-0.25}
-            for phi in (0.62, 0.641, 0.651) for rate in (1e-4, 1e-3, 1e-2)]
-    assert abs(0.641 - 0.646) == abs(0.651 - 0.646)  # as floats too, which a set's order would have decided
-    claim = claim_correlation_length(ClaimInputs(rows, None, {}, 0.646, ["linear"]), 9)
-    rate_checks = [check for check in claim.checks if "ξ vs γ" in check.label]
-    assert [check.label for check in rate_checks] == ["linear, ξ vs γ at φ = 0.641", "linear, ξ vs γ at φ = 0.651"]
-    assert all(check.verdict == AGREES for check in rate_checks)
-    nearer = claim_correlation_length(ClaimInputs(rows, None, {}, 0.645, ["linear"]), 9)
-    assert [check.label for check in nearer.checks if "ξ vs γ" in check.label] == ["linear, ξ vs γ at φ = 0.641"]
-
-
 def test_a_slope_the_box_may_censor_is_undetermined_and_the_density_slope_takes_a_rate_with_xi():
     rows = xi_rows(-0.6, -1.2)  # both slopes far from Hatano's
     half = 1.03 * max(row["correlation_length"] for row in rows)  # the largest xi (0.645, 1e-4) within 2 sigma

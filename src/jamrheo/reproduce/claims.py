@@ -767,18 +767,6 @@ def _xi_slope_check(label: str, rows: list[dict[str, Any]], abscissa: np.ndarray
                  f"{box}: ξ there may be the box's, not the flow's; cannot tell (as measured: {check.reason}){note}")
 
 
-#: Densities whose distances to φ_J differ by less than this are equally close (a grid set symmetrically about
-#: φ_J, 0.641 and 0.651 about 0.646, differs there only in the last bits of the floats).
-EQUALLY_CLOSE_PHI = 1e-9
-
-
-def _closest_densities(densities: set[float], phi_j: float) -> list[float]:
-    """The density closest to φ_J, or, when two (one on each side) are equally close, both in ascending order:
-    the check is made at each rather than at whichever a set happens to yield first."""
-    nearest = min(abs(phi - phi_j) for phi in densities)
-    return sorted(phi for phi in densities if abs(phi - phi_j) - nearest <= EQUALLY_CLOSE_PHI)
-
-
 def _xi_density_rate(points: list[dict[str, Any]], phi_j: float) -> float | None:
     """The lowest rate with a ξ at XI_MIN_DENSITIES distinct densities below φ_J (points run before ξ was
     measured have none), or None when no rate has as many."""
@@ -790,16 +778,14 @@ def _xi_density_rate(points: list[dict[str, Any]], phi_j: float) -> float | None
 
 
 def claim_correlation_length(inputs: ClaimInputs, number: int) -> Claim:
-    """ξ ∝ γ^−0.25 at the density closest to φ_J (at both, when two are equally close), and ξ ∝ |Φ|^−0.5 below
-    φ_J at the lowest rate with a ξ at XI_MIN_DENSITIES densities; a slope with a point near the box limit is
-    undetermined (``_xi_slope_check``)."""
+    """ξ ∝ γ^−0.25 at the density closest to φ_J, and ξ ∝ |Φ|^−0.5 below φ_J at the lowest rate with a ξ at
+    XI_MIN_DENSITIES densities; a slope with a point near the box limit is undetermined (``_xi_slope_check``)."""
     claim = Claim(number, "ξ ∝ γ^−0.25 and ξ ∝ |Φ|^−0.5",
                   "Hatano takes ξ ∝ γ^−0.25 from earlier work and derives ξ ∝ |Φ|^−0.5 from his exponents; "
                   "neither is measured in the paper.",
                   "ξ of every run: the minimum of the transverse velocity correlation C(Δy) (Olsson–Teitel's g(x)). "
-                  "Slope of log ξ vs log γ at the density closest to φ_J (at both when two are equally close), "
-                  "and of log ξ vs log |Φ| over the densities below φ_J at the lowest rate with ξ at 3 of them; "
-                  "points whose C has no interior "
+                  "Slope of log ξ vs log γ at the density closest to φ_J, and of log ξ vs log |Φ| over the "
+                  "densities below φ_J at the lowest rate with ξ at 3 of them; points whose C has no interior "
                   "minimum before L/2 (ξ ≥ L/2, a lower bound) are left out and counted, and a slope with any point "
                   "at or within 2σ of L/2 is undetermined (the box, not the flow, may set ξ there).")
     for model in inputs.models:
@@ -810,11 +796,11 @@ def claim_correlation_length(inputs: ClaimInputs, number: int) -> Claim:
             continue
         limited = sum(not _interior(row) for row in points)
         note = f"; {limited} of {len(points)} points at the box limit L/2 left out" if limited else ""
-        for closest in _closest_densities({float(row["phi"]) for row in points}, inputs.phi_j):
-            near = [row for row in points if float(row["phi"]) == closest]
-            claim.checks.append(_xi_slope_check(f"{name}, ξ vs γ at φ = {closest:g}", near,
-                                                np.array([float(row["rate"]) for row in near]), XI_RATE_EXPONENT,
-                                                "slope −0.25", note))
+        closest = min({float(row["phi"]) for row in points}, key=lambda phi: abs(phi - inputs.phi_j))
+        near = [row for row in points if float(row["phi"]) == closest]
+        claim.checks.append(_xi_slope_check(f"{name}, ξ vs γ at φ = {closest:g}", near,
+                                            np.array([float(row["rate"]) for row in near]), XI_RATE_EXPONENT,
+                                            "slope −0.25", note))
         rate = _xi_density_rate(points, inputs.phi_j)
         if rate is None:
             claim.checks.append(undetermined(f"{name}, ξ vs |Φ|", "slope −0.5", f"no rate has a ξ at "
